@@ -1,0 +1,1 @@
+"""AGRO bringup: parameters, launch files, the in-process graph, recorder and the agro command-line tools."""

@@ -1,0 +1,1 @@
+"""AGRO control: mode manager (ground / freefall / landing) and the aerial attitude controller."""

@@ -1,0 +1,1 @@
+"""AGRO hardware drivers: UM7 IMU, ODrive motors, Maestro steering servos, SBUS RC receiver."""

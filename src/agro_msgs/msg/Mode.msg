@@ -1,0 +1,11 @@
+# The mode manager's state (published transient-local on /mode).
+
+uint8 GROUND = 0         # on the ground: teleop drives the wheels and steering
+uint8 FREEFALL = 1       # airborne: the attitude controller owns wheels and steering
+uint8 LANDING = 2        # impact detected: wheels stopped, waiting to settle
+uint8 FAULT = 3          # IMU silent or a driver fault: zero torque until re-armed
+
+std_msgs/Header header
+uint8 state              # one of the constants above
+bool armed               # false: nothing moves (zero torque, steering held)
+string reason            # why the last transition happened, human readable

@@ -1,0 +1,13 @@
+# Setpoints for the four hub motors.
+# Wheel order (model.md): [0] front_right, [1] front_left, [2] rear_left, [3] rear_right.
+# Signs: "drive-forward" convention, positive drives the robot forward when the wheel's
+# steering angle is 0, for all four wheels. Motor mirroring is the driver's business.
+# header.stamp: the stamp of the IMU sample this command answers (the controllers'
+# convention), or the node clock for commands not driven by the IMU.
+
+uint8 MODE_TORQUE = 0    # setpoint is a wheel torque [N m]
+uint8 MODE_VELOCITY = 1  # setpoint is a wheel spin speed [rad/s]
+
+std_msgs/Header header
+uint8 mode               # MODE_TORQUE or MODE_VELOCITY
+float64[4] setpoint      # [N m] in MODE_TORQUE, [rad/s] in MODE_VELOCITY, wheel order above
