@@ -134,11 +134,15 @@ def qos_from_dict(qos: QosDict) -> Any:
         return Duration(seconds=d['sec'], nanoseconds=d['nsec'])
 
     def policy(enum: Any, name: str) -> Any:
-        return enum[name.upper()] if name.upper() in enum.__members__ else enum.SYSTEM_DEFAULT
+        if name in ('unknown', '') or name.upper() not in enum.__members__:
+            return enum.SYSTEM_DEFAULT
+        return enum[name.upper()]
 
+    # the graph reports history 'unknown' and depth 0 for remote publishers
+    keep_all = full['history'] == 'keep_all'
     return QoSProfile(
-        history=policy(HistoryPolicy, full['history']),
-        depth=max(full['depth'], 1),
+        history=HistoryPolicy.KEEP_ALL if keep_all else HistoryPolicy.KEEP_LAST,
+        depth=full['depth'] if full['depth'] > 0 else 10,
         reliability=policy(ReliabilityPolicy, full['reliability']),
         durability=policy(DurabilityPolicy, full['durability']),
         deadline=duration(full['deadline']),

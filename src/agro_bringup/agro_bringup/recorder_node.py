@@ -1,0 +1,238 @@
+"""The ``recorder`` node: records topics into a rosbag2 bag (MCAP, metadata.yaml v9).
+
+Messages are stored as the serialized CDR bytes received (raw subscriptions), stamped
+with the node clock (sim time under ``use_sim_time``). The bag is flushed on a wall-clock
+timer every ``flush_period_s``, so a crash, even SIGKILL, loses at most the last period;
+SIGINT and SIGTERM close the bag cleanly (summary and indexes written).
+
+Run: ``ros2 run agro_bringup recorder --ros-args -p output:=run1`` or
+``python -m agro_bringup.recorder_node --ros-args --params-file config/recorder.yaml``.
+
+Parameters (all read once at start):
+
+- ``output`` (string, default ``agro_<UTC timestamp>`` in the working directory): the bag
+  directory to create; it must not exist (or be empty).
+- ``topics`` (string array, default :data:`DEFAULT_TOPICS`): topics to record. The
+  defaults have a fixed type and QoS; other topics are subscribed once graph discovery
+  shows a publisher (type and QoS adapted to the publishers).
+- ``flush_period_s`` (double, default 0.5): the wall-clock period of bag flushes [s].
+"""
+from __future__ import annotations
+
+import os
+from typing import Any, Optional
+
+from agro_control import interfaces as itf
+import rclpy
+from rclpy.clock import Clock, ClockType
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.signals import SignalHandlerOptions
+from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor, ParameterType
+
+from .bag import BagError, BagWriter, default_bag_name
+from .msgdefs import message_class, MessageDefinitionError
+
+RECORD_DEPTH = 100
+"""Subscription queue depth: room for bursts between executor wake-ups."""
+
+TOPIC_TABLE: dict[str, tuple[str, QoSProfile]] = {
+    itf.IMU_TOPIC: ('sensor_msgs/msg/Imu', itf.SENSOR_QOS),
+    itf.MODE_TOPIC: ('agro_msgs/msg/Mode', itf.LATCHED_QOS),
+    itf.WHEEL_COMMAND_TOPIC: ('agro_msgs/msg/WheelCommand', itf.COMMAND_QOS),
+    itf.STEERING_COMMAND_TOPIC: ('agro_msgs/msg/SteeringCommand', itf.COMMAND_QOS),
+    itf.WHEEL_STATE_TOPIC: ('sensor_msgs/msg/JointState', itf.SENSOR_QOS),
+    itf.STEERING_STATE_TOPIC: ('sensor_msgs/msg/JointState', itf.SENSOR_QOS),
+    itf.ATTITUDE_STATE_TOPIC: ('agro_msgs/msg/AttitudeControllerState', itf.COMMAND_QOS),
+    itf.CMD_VEL_TOPIC: ('geometry_msgs/msg/Twist', itf.COMMAND_QOS),
+    itf.SIM_ODOM_TOPIC: ('nav_msgs/msg/Odometry', itf.SENSOR_QOS),
+    itf.SIM_TOUCHDOWN_TOPIC: ('agro_msgs/msg/Touchdown', itf.EVENT_QOS),
+    itf.IMU_RPY_TOPIC: ('geometry_msgs/msg/Vector3Stamped', itf.SENSOR_QOS),
+    itf.IMU_TEMPERATURE_TOPIC: ('sensor_msgs/msg/Temperature', itf.SENSOR_QOS),
+    itf.DIAGNOSTICS_TOPIC: ('diagnostic_msgs/msg/DiagnosticArray', itf.COMMAND_QOS),
+}
+"""Known AGRO topics: type and the QoS their publishers offer (agro_control.interfaces)."""
+
+DEFAULT_TOPICS: tuple[str, ...] = (
+    itf.IMU_TOPIC, itf.MODE_TOPIC, itf.WHEEL_COMMAND_TOPIC, itf.STEERING_COMMAND_TOPIC,
+    itf.WHEEL_STATE_TOPIC, itf.STEERING_STATE_TOPIC, itf.ATTITUDE_STATE_TOPIC,
+    itf.CMD_VEL_TOPIC, itf.SIM_ODOM_TOPIC, itf.SIM_TOUCHDOWN_TOPIC,
+)
+"""What ``agro report`` and the plots need (``/clock`` is not needed: the log time is
+already sim time under ``use_sim_time``)."""
+
+DISCOVERY_PERIOD_S = 1.0
+"""How often topics outside TOPIC_TABLE are looked up in the graph [s]."""
+
+
+def subscription_qos(offered: QoSProfile) -> QoSProfile:
+    """The recording QoS for a publisher QoS: same reliability and durability, deep queue."""
+    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=RECORD_DEPTH,
+                      reliability=offered.reliability, durability=offered.durability)
+
+
+def adapted_qos(offered: list[QoSProfile]) -> QoSProfile:
+    """A subscription QoS compatible with every given publisher (rosbag2's rule): reliable
+    only if all offer reliable, transient local only if all offer it."""
+    reliable = bool(offered) and all(
+        q.reliability == ReliabilityPolicy.RELIABLE for q in offered)
+    latched = bool(offered) and all(
+        q.durability == DurabilityPolicy.TRANSIENT_LOCAL for q in offered)
+    return QoSProfile(
+        history=HistoryPolicy.KEEP_LAST, depth=RECORD_DEPTH,
+        reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT,
+        durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE)
+
+
+class Recorder(Node):
+    """Records topics into a rosbag2 MCAP bag; see the module docstring for parameters.
+
+    :param kwargs: forwarded to ``Node.__init__`` (``context``, ``parameter_overrides``,
+        ``namespace``...).
+    :raises BagError: when the output bag cannot be created.
+    """
+
+    def __init__(self, **kwargs: Any) -> None:
+        super().__init__('recorder', **kwargs)
+        self.declare_parameter('output', default_bag_name(), ParameterDescriptor(
+            type=ParameterType.PARAMETER_STRING, read_only=True,
+            description='bag directory to create (relative to the working directory)'))
+        self.declare_parameter('topics', list(DEFAULT_TOPICS), ParameterDescriptor(
+            type=ParameterType.PARAMETER_STRING_ARRAY, read_only=True,
+            description='topics to record; unknown ones are typed by graph discovery'))
+        self.declare_parameter('flush_period_s', 0.5, ParameterDescriptor(
+            type=ParameterType.PARAMETER_DOUBLE, read_only=True,
+            description='wall-clock period of bag flushes [s]; a crash loses at most this',
+            floating_point_range=[FloatingPointRange(from_value=0.01, to_value=60.0)]))
+        output = str(self.get_parameter('output').value)
+        self._rec_topics = [t for t in self.get_parameter('topics').value if t]
+        flush_period_s = float(self.get_parameter('flush_period_s').value)
+
+        self._rec_bag: Optional[BagWriter] = BagWriter(os.path.abspath(output))
+        self._rec_subs: dict[str, Any] = {}
+        self._rec_types: dict[str, str] = {}
+        self._fallback_qos: dict[str, list[QoSProfile]] = {}
+        self._dropped_types: set[str] = set()
+
+        steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self._flush_timer = self.create_timer(flush_period_s, self.flush, clock=steady)
+        for topic in self._rec_topics:
+            if topic in TOPIC_TABLE:
+                type_name, qos = TOPIC_TABLE[topic]
+                self._subscribe(topic, type_name, subscription_qos(qos), [qos])
+        self._discovery_timer = None
+        if any(t not in self._rec_subs for t in self._rec_topics):
+            self._discovery_timer = self.create_timer(DISCOVERY_PERIOD_S, self._discover,
+                                                      clock=steady)
+            self._discover()
+        self.get_logger().info(
+            f'recording {len(self._rec_topics)} topics to {self._rec_bag.path} '
+            f'(flush every {flush_period_s:g} s)')
+
+    # -- public
+    @property
+    def bag_path(self) -> str:
+        """The bag directory being written."""
+        return self._rec_bag.path if self._rec_bag else ''
+
+    @property
+    def message_count(self) -> int:
+        """Messages recorded so far."""
+        return self._rec_bag.message_count if self._rec_bag else 0
+
+    def flush(self) -> None:
+        """Make everything recorded so far durable (called by the wall-clock timer)."""
+        if self._rec_bag is not None:
+            try:
+                self._rec_bag.flush()
+            except OSError as e:
+                self.get_logger().error(f'bag flush failed: {e}')
+
+    def close(self) -> None:
+        """Stop recording and finalize the bag (summary, metadata.yaml). Idempotent."""
+        bag, self._rec_bag = self._rec_bag, None
+        if bag is None:
+            return
+        bag.close()
+        if self.context.ok():  # after a signal the context is down and rosout with it
+            self.get_logger().info(f'bag closed: {bag.path} ({bag.message_count} messages)')
+
+    def destroy_node(self) -> None:
+        """Close the bag, then destroy the node."""
+        self.close()
+        super().destroy_node()
+
+    # -- internals
+    def _subscribe(self, topic: str, type_name: str, qos: QoSProfile,
+                   fallback_offered: list[QoSProfile]) -> None:
+        try:
+            msg_type = message_class(type_name)
+        except MessageDefinitionError as e:
+            if type_name not in self._dropped_types:
+                self._dropped_types.add(type_name)
+                self.get_logger().warning(f'not recording {topic}: {e}')
+            return
+        self._rec_types[topic] = type_name
+        self._fallback_qos[topic] = fallback_offered
+        self._rec_subs[topic] = self.create_subscription(
+            msg_type, topic, lambda data, t=topic: self._on_message(t, data), qos, raw=True)
+
+    def _discover(self) -> None:
+        missing = [t for t in self._rec_topics if t not in self._rec_subs]
+        if not missing:
+            if self._discovery_timer is not None:
+                self.destroy_timer(self._discovery_timer)
+                self._discovery_timer = None
+            return
+        graph = dict(self.get_topic_names_and_types())
+        for topic in missing:
+            types = graph.get(topic)
+            if not types:
+                continue
+            offered = [info.qos_profile for info in self.get_publishers_info_by_topic(topic)]
+            if not offered:
+                continue
+            if len(types) > 1:
+                self.get_logger().warning(f'{topic} has several types {types}; using {types[0]}')
+            self._subscribe(topic, types[0], adapted_qos(offered), offered)
+
+    def _on_message(self, topic: str, data: bytes) -> None:
+        bag = self._rec_bag
+        if bag is None:
+            return
+        t_ns = self.get_clock().now().nanoseconds
+        if not bag.has_topic(topic):
+            offered = [i.qos_profile for i in self.get_publishers_info_by_topic(topic)]
+            try:
+                bag.add_topic(topic, self._rec_types[topic], offered or self._fallback_qos[topic])
+            except BagError as e:
+                self.get_logger().error(f'cannot record {topic}: {e}')
+                self.destroy_subscription(self._rec_subs.pop(topic))
+                return
+        bag.write(topic, data, t_ns)
+
+
+def main(args: Optional[list[str]] = None) -> None:
+    """Entry point (``ros2 run agro_bringup recorder``). SIGINT and SIGTERM (rclpy's
+    handlers, installed by ``rclpy.init`` on the default context) end the spin; the bag
+    is then closed cleanly."""
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.ALL)
+    node: Optional[Recorder] = None
+    try:
+        node = Recorder()
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except BagError as e:
+        print(f'recorder: {e}', flush=True)
+        raise SystemExit(1) from None
+    finally:
+        if node is not None:
+            node.close()
+            node.destroy_node()
+        rclpy.try_shutdown()
+
+
+if __name__ == '__main__':
+    main()
