@@ -1,16 +1,32 @@
 # Mode manager (agro_control mode_manager): freefall detection, landing, teleop on the ground.
+# Units are in the names. |f| is the IMU's measured specific force: ~9.8 m/s^2 at rest,
+# ~0 in free fall, >= g when braking hard (the braking deceleration adds to gravity
+# in quadrature, so it never lowers |f|).
 mode_manager:
   ros__parameters:
-    freefall_threshold_m_s2: 3.0        # |specific force| below this counts as falling
-    freefall_debounce_s: 0.02           # ... for this long before FREEFALL
-    impact_threshold_m_s2: 25.0         # |specific force| above this in FREEFALL = impact
-    contact_threshold_m_s2: 7.0         # |specific force| above this ...
+    # Freefall detection. At release |f| drops from ~g to ~0 within one sample, so the
+    # detection delay is the debounce plus at most one IMU period: 20 ms + 5 ms at 200 Hz,
+    # half the 50 ms budget (each 10 ms costs 1/3-1/2 deg at touchdown). 0.3 g sits far
+    # above IMU noise (~0.1 m/s^2) and far below what the robot feels with its wheels on
+    # the ground: on a 5 cm bump one corner is lifted but the others still carry it, and
+    # hard braking raises |f|. Only a phase with the whole robot ballistic for 20 ms (a real
+    # jump) passes both tests. PX4's 0.3 s debounce would eat 3/4 of a 0.4 s fall.
+    freefall_threshold_m_s2: 3.0        # |f| below this counts as falling (~0.3 g)
+    freefall_debounce_s: 0.02           # ... on every sample for this long before FREEFALL
+    impact_threshold_m_s2: 25.0         # |f| above this in FREEFALL = impact (paper: ~4 g peak)
+    contact_threshold_m_s2: 7.0         # |f| above this ...
     contact_debounce_s: 0.05            # ... for this long in FREEFALL = sustained ground contact
     settle_rate_rad_s: 0.5              # LANDING -> GROUND once |body rate| stays below this
+    settle_accel_tolerance_m_s2: 2.0    # ... and ||f| - g| below this
     settle_time_s: 0.15                 # ... for this long
-    imu_timeout_s: 0.04                 # IMU silent this long -> FAULT
+    imu_timeout_s: 0.04                 # IMU silent this long while armed -> FAULT
+    watchdog_period_s: 0.005            # IMU watchdog timer (node clock): silence caught within 45 ms
     cmd_vel_timeout_s: 0.5              # stale /cmd_vel -> stop
-    max_speed_m_s: 11.4                 # teleop speed limit
-    steering_slowdown_rad: 0.35         # wheels slow down while steering is this far from target
+    max_speed_m_s: 11.4                 # teleop speed limit (paper's top speed)
+    steering_slowdown_rad: 0.35         # wheels stop while steering is this far from target
     armed_on_start: false               # true only for simulation
     mode_rate_hz: 2.0                   # steady /mode republish rate
+    # /diagnostics: a status at level ERROR whose name starts with one of these, or whose
+    # hardware_id is one of these, is a driver fault.
+    driver_status_prefixes: ['agro_drivers']
+    driver_hardware_ids: ['um7', 'odrive', 'maestro', 'sbus']

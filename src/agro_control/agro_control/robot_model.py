@@ -111,22 +111,34 @@ def field_names() -> tuple[str, ...]:
     return tuple(f.name for f in dataclasses.fields(RobotParams))
 
 
-def default_robot_file() -> str:
-    """Path of the robot parameter file: the installed agro_bringup share directory, or the
-    source tree's copy when running from a checkout."""
+def config_file(name: str) -> str:
+    """Path of a file in agro_bringup's ``config`` directory (e.g. ``'control.yaml'``): the
+    installed share directory, or the source tree's copy when running from a checkout."""
     try:
         from ament_index_python.packages import get_package_share_directory
-        path = os.path.join(get_package_share_directory('agro_bringup'), 'config', 'robot.yaml')
+        path = os.path.join(get_package_share_directory('agro_bringup'), 'config', name)
         if os.path.isfile(path):
             return path
     except Exception:  # noqa: BLE001 - no ament index: fall back to the checkout
         pass
     here = os.path.dirname(os.path.abspath(__file__))
     for up in (os.path.join(here, '..', '..'), os.path.join(here, '..', '..', '..', '..', 'src')):
-        path = os.path.normpath(os.path.join(up, 'agro_bringup', 'config', 'robot.yaml'))
+        path = os.path.normpath(os.path.join(up, 'agro_bringup', 'config', name))
         if os.path.isfile(path):
             return path
-    raise FileNotFoundError('robot.yaml not found: build the workspace (./agro setup)')
+    raise FileNotFoundError(f'{name} not found: build the workspace (./agro setup)')
+
+
+def default_robot_file() -> str:
+    """Path of the robot parameter file (:func:`config_file` ``'robot.yaml'``)."""
+    return config_file('robot.yaml')
+
+
+def node_defaults(file_name: str, node_name: str) -> dict[str, Any]:
+    """The ``ros__parameters`` of ``node_name`` in agro_bringup's ``config/file_name``,
+    flattened (the defaults the AGRO nodes declare; a parameter file or overrides given to
+    the node still take precedence)."""
+    return read_ros_params_file(config_file(file_name), node_name)
 
 
 def read_ros_params_file(path: str, node_name: Optional[str] = None) -> dict[str, Any]:

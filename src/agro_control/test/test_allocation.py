@@ -1,0 +1,97 @@
+"""Bounded least-squares allocation: limits, optimality, and why not clip or scale."""
+import math
+import time
+
+import numpy as np
+import pytest
+
+from agro_control import allocation as al
+from agro_control import kinematics as k
+
+
+@pytest.fixture
+def allocator(params, control_defaults):
+    return al.TorqueAllocator(params, control_defaults['allocation_regularization'],
+                              control_defaults['speed_balance_gain'],
+                              control_defaults['allocation_damping_nm'])
+
+
+def test_back_emf_bounds(params):
+    tmax, w0 = params.motor_torque_limit_nm, params.motor_no_load_speed_rad_s
+    lo, hi = al.wheel_torque_bounds(params, [0.0, 0.5 * w0, -0.5 * w0, 1.2 * w0])
+    np.testing.assert_allclose(hi, [tmax, 0.5 * tmax, tmax, 0.0])
+    np.testing.assert_allclose(lo, [-tmax, -tmax, -0.5 * tmax, -tmax])
+
+
+def test_within_limits_equals_the_minimum_norm_solution(allocator):
+    d = k.steering_from_alpha_beta(math.pi / 4, 0.0)
+    t = np.array([4.0, -6.0])
+    r = allocator.allocate(t, d, np.zeros(4))
+    b = k.reaction_matrix(d)
+    np.testing.assert_allclose(r.wheel_torque_nm, b.T @ np.linalg.solve(b @ b.T, t), atol=1e-5)
+    np.testing.assert_allclose(r.achieved_torque_nm, t, atol=1e-5)
+    assert not r.saturated
+    # the paper's symmetric application: tau_1 = tau_3, tau_2 = tau_4
+    assert r.wheel_torque_nm[0] == pytest.approx(r.wheel_torque_nm[2])
+    assert r.wheel_torque_nm[1] == pytest.approx(r.wheel_torque_nm[3])
+
+
+def test_optimal_against_a_brute_force_grid(params, allocator):
+    rng = np.random.default_rng(7)
+    for _ in range(40):
+        d = rng.uniform(-1.5, 1.5, 4)
+        t = rng.uniform(-60.0, 60.0, 2)
+        w = rng.uniform(-150.0, 150.0, 4)
+        r = allocator.allocate(t, d, w)
+        assert np.all(r.wheel_torque_nm >= r.lower_nm - 1e-9)
+        assert np.all(r.wheel_torque_nm <= r.upper_nm + 1e-9)
+        grid = np.array(np.meshgrid(*[np.linspace(r.lower_nm[i], r.upper_nm[i], 21)
+                                      for i in range(4)])).reshape(4, -1)
+        best = np.linalg.norm(k.reaction_matrix(d) @ grid - t[:, None], axis=0).min()
+        assert np.linalg.norm(r.achieved_torque_nm - t) <= best + 1e-6
+
+
+def test_beats_clip_and_scale_while_steering_swings(params, allocator):
+    # alpha = 3 deg (steering just started its swing to 45 deg): roll authority is tiny
+    d = k.steering_from_alpha_beta(math.radians(3), 0.0)
+    t = np.array([20.0, -20.0])
+    w = np.zeros(4)
+    r = allocator.allocate(t, d, w)
+    damping = allocator.damping_nm
+    clipped = k.base_torque(al.clip_allocation(params, t, d, w, damping), d)
+    scaled = k.base_torque(al.scale_allocation(params, t, d, w, damping), d)
+    err = np.linalg.norm(r.achieved_torque_nm - t)
+    assert err < np.linalg.norm(clipped - t) and err < np.linalg.norm(scaled - t)
+    # the pitch the wheels can give is delivered (clip and scale lose most of it)
+    assert r.achieved_torque_nm[1] == pytest.approx(-20.0, abs=1.0)
+    assert abs(scaled[1]) < 5.0 and abs(clipped[1]) < 5.0
+
+
+def test_null_space_slows_the_fastest_wheel(params, allocator):
+    d = k.steering_from_alpha_beta(math.pi / 4, 0.0)
+    t = np.array([0.0, -4.0])
+    r = allocator.allocate(t, d, [100.0, 0.0, 0.0, 0.0])
+    np.testing.assert_allclose(r.achieved_torque_nm, t, atol=1e-4)
+    # FR and RL share a column of B: the split between them favours slowing FR
+    assert r.wheel_torque_nm[0] < r.wheel_torque_nm[2]
+
+
+def test_saturated_flag_and_unsaturated_record(allocator):
+    d = k.steering_from_alpha_beta(math.pi / 4, 0.0)
+    r = allocator.allocate([200.0, 0.0], d, np.zeros(4))
+    assert r.saturated
+    assert np.max(np.abs(r.unsaturated_nm)) > np.max(np.abs(r.wheel_torque_nm))
+
+
+def test_fast_enough_for_the_imu_rate(allocator):
+    rng = np.random.default_rng(3)
+    d = k.steering_from_alpha_beta(0.6, 0.05)
+    cases = [(rng.uniform(-60, 60, 2), rng.uniform(-120, 120, 4)) for _ in range(300)]
+    for t, w in cases[:20]:
+        allocator.allocate(t, d, w)
+    times = []
+    for t, w in cases:
+        t0 = time.perf_counter()
+        allocator.allocate(t, d, w)
+        times.append(time.perf_counter() - t0)
+    assert float(np.median(times)) < 0.2e-3
