@@ -1,0 +1,410 @@
+"""Rigid multibody dynamics of AGRO in flight and on the ground (no ROS imports).
+
+Bodies: the base and four wheel modules (model.md parameters via RobotParams). Each module
+turns about its steering axis (a servo, prescribed motion) and carries a rotor that spins
+about the axle n_i = (-sin delta_i, cos delta_i, 0) under its hub-motor torque.
+
+Every array has a leading batch axis N: one call advances N independent throws at once
+(the single-throw simulator is N = 1 of the same code).
+
+Formulation (why momentum is conserved exactly in flight). The state holds
+- x_c, v_c: position and velocity of the *system* centre of mass (world, m, m/s),
+- q: base orientation [x, y, z, w] (base_link to world),
+- h_w: total angular momentum of base plus modules about the system CoM (world, N m s),
+- p: each rotor's axial angular momentum J_spin (n_i . Omega + omega_i) (N m s),
+- delta, delta_dot: steering angles and rates (integrated exactly from the servo's
+  acceleration, held constant over one physics step).
+Body rate and wheel speeds follow from the momenta:
+    A(delta) Omega = R^T h_w - sum_i n_i p_i - h_steer(delta, delta_dot),
+    omega_i = p_i / J_spin - n_i . Omega,
+with A = J_sys - J_spin sum n_i n_i^T. Then d h_w/dt = sum of contact moments about the CoM
+(gravity has none), so in flight h_w stays constant to rounding; a motor torque tau_i only
+changes p_i (its reaction on the base appears through the solve above as -tau_i n_i); a
+spinning wheel being steered turns n_i p_i, which is its gyroscopic reaction; steering
+accelerations react through h_steer and the moving mass distribution.
+"""
+from __future__ import annotations
+
+import dataclasses
+from typing import Optional
+
+import numpy as np
+
+from agro_control.robot_model import RobotParams, STANDARD_GRAVITY_M_S2
+from agro_control.rotations import quat_multiply, quat_to_matrix
+from agro_sim.terrain import Terrain
+
+MODE_TORQUE = 0
+MODE_VELOCITY = 1
+
+
+@dataclasses.dataclass(frozen=True)
+class ContactParams:
+    """Wheel-floor contact and actuator-loop settings of the simulator (sim.yaml)."""
+
+    stiffness_n_m: float = 2.5e5          # tyre + floor normal stiffness per wheel
+    damping_n_s_m: float = 2000.0         # normal damping, fully in from damping_ramp_m
+    damping_ramp_m: float = 0.001         # damping grows with penetration up to this depth
+    friction_coefficient: float = 0.9     # Coulomb friction of tyre on floor
+    friction_damping_n_s_m: float = 300.0  # slip stiffness below the Coulomb limit
+    wheel_velocity_gain_nm_s_rad: float = 1.0  # the ODrive velocity loop (P) in velocity mode
+    servo_position_gain_1_s: float = 200.0 # servo position loop near the target
+
+    def __post_init__(self) -> None:
+        for f in dataclasses.fields(self):
+            v = getattr(self, f.name)
+            if not np.isfinite(v) or v < 0:
+                raise ValueError(f'contact parameter {f.name} must be >= 0, got {v}')
+
+
+_LEVI_CIVITA = np.zeros((3, 3, 3))
+_LEVI_CIVITA[0, 1, 2] = _LEVI_CIVITA[1, 2, 0] = _LEVI_CIVITA[2, 0, 1] = 1.0
+_LEVI_CIVITA[0, 2, 1] = _LEVI_CIVITA[2, 1, 0] = _LEVI_CIVITA[1, 0, 2] = -1.0
+_SMALL = 64  # below this many vectors one einsum call beats component arithmetic
+
+
+def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Cross product over the last axis, fast for both one robot and large batches."""
+    shape = np.broadcast_shapes(a.shape, b.shape)
+    if np.prod(shape[:-1]) <= _SMALL:
+        return np.einsum('ijk,...j,...k->...i', _LEVI_CIVITA, a, b)
+    out = np.empty(shape)
+    out[..., 0] = a[..., 1] * b[..., 2] - a[..., 2] * b[..., 1]
+    out[..., 1] = a[..., 2] * b[..., 0] - a[..., 0] * b[..., 2]
+    out[..., 2] = a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]
+    return out
+
+
+def _solve3(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Solve a x = b for batches of 3x3 systems by the cofactor inverse."""
+    c00 = a[..., 1, 1] * a[..., 2, 2] - a[..., 1, 2] * a[..., 2, 1]
+    c01 = a[..., 1, 2] * a[..., 2, 0] - a[..., 1, 0] * a[..., 2, 2]
+    c02 = a[..., 1, 0] * a[..., 2, 1] - a[..., 1, 1] * a[..., 2, 0]
+    c10 = a[..., 0, 2] * a[..., 2, 1] - a[..., 0, 1] * a[..., 2, 2]
+    c11 = a[..., 0, 0] * a[..., 2, 2] - a[..., 0, 2] * a[..., 2, 0]
+    c12 = a[..., 0, 1] * a[..., 2, 0] - a[..., 0, 0] * a[..., 2, 1]
+    c20 = a[..., 0, 1] * a[..., 1, 2] - a[..., 0, 2] * a[..., 1, 1]
+    c21 = a[..., 0, 2] * a[..., 1, 0] - a[..., 0, 0] * a[..., 1, 2]
+    c22 = a[..., 0, 0] * a[..., 1, 1] - a[..., 0, 1] * a[..., 1, 0]
+    det = a[..., 0, 0] * c00 + a[..., 0, 1] * c01 + a[..., 0, 2] * c02
+    b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
+    return np.stack([c00 * b0 + c10 * b1 + c20 * b2,
+                     c01 * b0 + c11 * b1 + c21 * b2,
+                     c02 * b0 + c12 * b1 + c22 * b2], axis=-1) / det[..., None]
+
+
+@dataclasses.dataclass
+class State:
+    """Batch state of N robots (see the module docstring for the meaning of each array)."""
+
+    x_c: np.ndarray          # (N, 3) system CoM position, world [m]
+    v_c: np.ndarray          # (N, 3) system CoM velocity, world [m/s]
+    q: np.ndarray            # (N, 4) base orientation [x, y, z, w]
+    h_w: np.ndarray          # (N, 3) angular momentum about the CoM, world [N m s]
+    p: np.ndarray            # (N, 4) rotor axial momenta [N m s]
+    wheel_angle: np.ndarray  # (N, 4) rotor angles relative to the module [rad]
+    delta: np.ndarray        # (N, 4) steering angles [rad]
+    delta_dot: np.ndarray    # (N, 4) steering rates [rad/s]
+
+    def copy(self) -> 'State':
+        """Deep copy."""
+        return State(**{f.name: getattr(self, f.name).copy() for f in dataclasses.fields(self)})
+
+    @property
+    def n(self) -> int:
+        """Batch size."""
+        return self.x_c.shape[0]
+
+
+@dataclasses.dataclass
+class Kinematics:
+    """Quantities derived from a state: rates, positions, velocities (batch arrays)."""
+
+    rot: np.ndarray           # (N, 3, 3) base to world
+    omega_b: np.ndarray       # (N, 3) base angular velocity in base_link [rad/s]
+    wheel_speed: np.ndarray   # (N, 4) rotor speed relative to its module [rad/s]
+    axle_b: np.ndarray        # (N, 4, 3) axle unit vectors n_i in base_link
+    r_c_b: np.ndarray         # (N, 3) system CoM relative to the base CoM, base_link [m]
+    r_c_dot_b: np.ndarray     # (N, 3) its rate of change in base_link [m/s]
+    rho_b: np.ndarray         # (N, 4, 3) wheel centres relative to the system CoM [m]
+    rho_dot_b: np.ndarray     # (N, 4, 3) their rate of change in base_link [m/s]
+    j_sys: np.ndarray         # (N, 3, 3) whole-system inertia about the CoM, base_link
+    h_steer_b: np.ndarray     # (N, 3) angular momentum due to steering motion, base_link
+
+
+class Dynamics:
+    """AGRO's equations of motion for a batch of N robots.
+
+    :param robot: mass properties, geometry and actuator limits.
+    :param contact: floor contact and actuator-loop settings.
+    :param terrain: the ground.
+    """
+
+    def __init__(self, robot: RobotParams, contact: Optional[ContactParams] = None,
+                 terrain: Optional[Terrain] = None) -> None:
+        self.robot = robot
+        self.contact = contact or ContactParams()
+        self.terrain = terrain or Terrain()
+        self.m_base_kg = robot.base_mass_kg
+        self.m_wheel_kg = robot.wheel_module_mass_kg
+        self.m_total_kg = robot.total_mass_kg
+        self.j_base = np.diag(robot.base_inertia_kg_m2)
+        self.steer_pos_b = robot.steering_positions_m          # (4, 3)
+        self.side = robot.axle_side                            # (4,)
+        self.c_m = robot.steering_offset_m
+        self.r_wheel_m = robot.wheel_radius_m
+        self.j_spin = robot.wheel_spin_inertia_kg_m2
+        self.j_diam = robot.wheel_diametral_inertia_kg_m2
+        self.gravity_w = np.array([0.0, 0.0, -STANDARD_GRAVITY_M_S2])
+        self.imu_b = np.asarray(robot.imu_position_m, dtype=float)
+        self._geometry_cache: Optional[tuple] = None
+
+    # ----------------------------------------------------------------- kinematics
+    def _mass_geometry(self, delta: np.ndarray, delta_dot: np.ndarray):
+        """Axles, CoM offsets, inertia and steering momentum for steering (N, 4).
+
+        Cached for the last steering seen: while the servos hold still (most of a flight)
+        the mass distribution does not change between the RK4 stages.
+        """
+        cache = self._geometry_cache
+        if (cache is not None and cache[0].shape == delta.shape
+                and np.array_equal(cache[0], delta) and np.array_equal(cache[1], delta_dot)):
+            return cache[2]
+        out = self._compute_mass_geometry(delta, delta_dot)
+        self._geometry_cache = (delta.copy(), delta_dot.copy(), out)
+        return out
+
+    def _compute_mass_geometry(self, delta: np.ndarray, delta_dot: np.ndarray):
+        s, c = np.sin(delta), np.cos(delta)
+        zero = np.zeros_like(s)
+        axle = np.stack([-s, c, zero], axis=-1)                        # (N, 4, 3)
+        axle_dot = np.stack([-c, -s, zero], axis=-1) * delta_dot[..., None]
+        side_c = (self.side * self.c_m)[None, :, None]
+        r_w = self.steer_pos_b[None] + side_c * axle                    # wheel centres
+        r_w_dot = side_c * axle_dot
+        mu = self.m_wheel_kg / self.m_total_kg
+        r_c = mu * r_w.sum(axis=1)                                      # (N, 3)
+        r_c_dot = mu * r_w_dot.sum(axis=1)
+        rho = r_w - r_c[:, None, :]
+        rho_dot = r_w_dot - r_c_dot[:, None, :]
+        eye = np.eye(3)
+        nn = np.einsum('nwi,nwj->nij', axle, axle)                      # sum n n^T
+        rho_sq = np.einsum('nwi,nwi->n', rho, rho)
+        rho_rho = np.einsum('nwi,nwj->nij', rho, rho)
+        rc_sq = np.einsum('ni,ni->n', r_c, r_c)
+        j_sys = (self.j_base[None]
+                 + self.m_base_kg * (rc_sq[:, None, None] * eye - np.einsum('ni,nj->nij',
+                                                                           r_c, r_c))
+                 + self.m_wheel_kg * (rho_sq[:, None, None] * eye - rho_rho)
+                 + self.j_diam * (4.0 * eye - nn) + self.j_spin * nn)
+        h_steer = (self.m_base_kg * _cross(r_c, r_c_dot)        # (-r_c) x (-r_c_dot)
+                   + self.m_wheel_kg * _cross(rho, rho_dot).sum(axis=1))
+        h_steer[:, 2] += self.j_diam * delta_dot.sum(axis=1)
+        return axle, r_c, r_c_dot, rho, rho_dot, j_sys, nn, h_steer
+
+    def kinematics(self, st: State, delta: Optional[np.ndarray] = None,
+                   delta_dot: Optional[np.ndarray] = None) -> Kinematics:
+        """Rates, wheel speeds and geometry of a state (steering may be overridden)."""
+        delta = st.delta if delta is None else delta
+        delta_dot = st.delta_dot if delta_dot is None else delta_dot
+        axle, r_c, r_c_dot, rho, rho_dot, j_sys, nn, h_steer = self._mass_geometry(
+            delta, delta_dot)
+        rot = quat_to_matrix(st.q)
+        h_b = np.einsum('nji,nj->ni', rot, st.h_w)
+        rhs = h_b - np.einsum('nwi,nw->ni', axle, st.p) - h_steer
+        omega_b = _solve3(j_sys - self.j_spin * nn, rhs)
+        wheel_speed = st.p / self.j_spin - np.einsum('nwi,ni->nw', axle, omega_b)
+        return Kinematics(rot, omega_b, wheel_speed, axle, r_c, r_c_dot, rho, rho_dot, j_sys,
+                          h_steer)
+
+    def angular_momentum_w(self, st: State, omega_b: np.ndarray,
+                           wheel_speed: np.ndarray) -> np.ndarray:
+        """Total angular momentum about the CoM (world) from rates, computed directly:
+        J_sys Omega + sum J_spin omega_i n_i + h_steer, rotated to the world."""
+        axle, _, _, _, _, j_sys, _, h_steer = self._mass_geometry(st.delta, st.delta_dot)
+        h_b = (np.einsum('nij,nj->ni', j_sys, omega_b)
+               + self.j_spin * np.einsum('nw,nwi->ni', wheel_speed, axle) + h_steer)
+        return np.einsum('nij,nj->ni', quat_to_matrix(st.q), h_b)
+
+    def rotor_momenta(self, axle_b: np.ndarray, omega_b: np.ndarray,
+                      wheel_speed: np.ndarray) -> np.ndarray:
+        """Rotor axial momenta p_i for given base rate and wheel speeds."""
+        return self.j_spin * (np.einsum('nwi,ni->nw', axle_b, omega_b) + wheel_speed)
+
+    def base_pose(self, st: State, kin: Kinematics) -> tuple[np.ndarray, np.ndarray]:
+        """Base CoM position and velocity (world) from the system CoM state."""
+        pos = st.x_c - np.einsum('nij,nj->ni', kin.rot, kin.r_c_b)
+        vel = st.v_c - np.einsum('nij,nj->ni', kin.rot,
+                                 _cross(kin.omega_b, kin.r_c_b) + kin.r_c_dot_b)
+        return pos, vel
+
+    def point_velocity_w(self, st: State, kin: Kinematics, point_b: np.ndarray) -> np.ndarray:
+        """World velocity of a point fixed in the base (given relative to the base CoM)."""
+        rel = point_b[None, :] - kin.r_c_b
+        return st.v_c + np.einsum('nij,nj->ni', kin.rot,
+                                  _cross(kin.omega_b, rel) - kin.r_c_dot_b)
+
+    def wheel_centres_w(self, st: State, kin: Kinematics) -> np.ndarray:
+        """Wheel centre positions in the world, (N, 4, 3)."""
+        return st.x_c[:, None, :] + np.einsum('nij,nwj->nwi', kin.rot, kin.rho_b)
+
+    # ----------------------------------------------------------------- actuators
+    def motor_torque_nm(self, mode: np.ndarray, setpoint: np.ndarray,
+                        wheel_speed: np.ndarray) -> np.ndarray:
+        """Hub-motor torque on each rotor [N m] for commands and wheel speeds (N, 4).
+
+        Torque mode takes the setpoint; velocity mode runs the ODrive-like P loop. Either
+        is clipped to the torque limit, and torque in the direction of motion tapers
+        linearly to zero at the no-load speed (back-EMF); braking keeps the full limit.
+        """
+        tau_max = self.robot.motor_torque_limit_nm
+        w0 = self.robot.motor_no_load_speed_rad_s
+        gain = self.contact.wheel_velocity_gain_nm_s_rad
+        tau = np.where(mode[:, None] == MODE_VELOCITY, gain * (setpoint - wheel_speed), setpoint)
+        tau = np.clip(tau, -tau_max, tau_max)
+        motoring = tau * wheel_speed > 0.0
+        available = tau_max * np.clip(1.0 - np.abs(wheel_speed) / w0, 0.0, 1.0)
+        return np.where(motoring, np.clip(tau, -available, available), tau)
+
+    def servo_acceleration(self, delta: np.ndarray, delta_dot: np.ndarray,
+                           target: np.ndarray, dt_s: float) -> np.ndarray:
+        """Steering acceleration [rad/s^2] of a hobby servo tracking ``target``: the rate
+        is limited, the acceleration is limited, and it brakes to arrive at the target."""
+        r = self.robot
+        target = np.clip(target, r.steering_min_rad, r.steering_max_rad)
+        err = target - delta
+        brake = np.sqrt(2.0 * r.steering_accel_limit_rad_s2 * np.abs(err))
+        rate = np.sign(err) * np.minimum(np.minimum(brake, r.steering_rate_limit_rad_s),
+                                         self.contact.servo_position_gain_1_s * np.abs(err))
+        acc = (rate - delta_dot) / dt_s
+        return np.clip(acc, -r.steering_accel_limit_rad_s2, r.steering_accel_limit_rad_s2)
+
+    # ----------------------------------------------------------------- contact
+    def contacts(self, st: State, kin: Kinematics):
+        """Contact point, force (world) and penetration of each wheel, shapes (N, 4, ...).
+
+        One contact per wheel: the rim point lowest along the local ground normal against
+        the floor/ledge top, or the ledge's edge line when that is deeper. Normal force is
+        a spring with penetration-weighted damping; friction is Coulomb with a viscous
+        slip region.
+        """
+        cp = self.contact
+        centres = self.wheel_centres_w(st, kin)                         # (N, 4, 3)
+        axle_w = np.einsum('nij,nwj->nwi', kin.rot, kin.axle_b)
+        # ground normal from the bump slope under the wheel centre
+        _, slope = self.terrain.bump_height_m(centres[..., 0])
+        normal = np.stack([-slope, np.zeros_like(slope), np.ones_like(slope)], axis=-1)
+        normal /= np.linalg.norm(normal, axis=-1, keepdims=True)
+        down = -(normal - np.einsum('nwi,nwi->nw', normal, axle_w)[..., None] * axle_w)
+        down_norm = np.linalg.norm(down, axis=-1)
+        ok = down_norm > 1e-6
+        down = down / np.where(ok, down_norm, 1.0)[..., None]
+        point = centres + self.r_wheel_m * down
+        ground = self.terrain.height_m(point[..., 0])
+        pen = np.where(ok, (ground - point[..., 2]) * normal[..., 2], -1.0)
+        if self.terrain.has_ledge:
+            t = self.terrain
+            ny = axle_w[..., 1]
+            valid = np.abs(ny) > 0.3
+            y_star = centres[..., 1] - (axle_w[..., 0] * (t.ledge_edge_x_m - centres[..., 0])
+                                        + axle_w[..., 2] * (t.ledge_height_m - centres[..., 2])
+                                        ) / np.where(valid, ny, 1.0)
+            corner = np.stack([np.full_like(y_star, t.ledge_edge_x_m), y_star,
+                               np.full_like(y_star, t.ledge_height_m)], axis=-1)
+            d = centres - corner
+            dist = np.linalg.norm(d, axis=-1)
+            pen_c = np.where(valid & (d[..., 2] > 0.0) & (dist > 1e-9), self.r_wheel_m - dist,
+                             -1.0)
+            use_c = pen_c > pen
+            pen = np.where(use_c, pen_c, pen)
+            point = np.where(use_c[..., None], corner, point)
+            normal = np.where(use_c[..., None], d / np.maximum(dist, 1e-9)[..., None], normal)
+        touching = pen > 0.0
+        # velocity of the tyre material at the contact point
+        omega_w = np.einsum('nij,nj->ni', kin.rot, kin.omega_b)
+        steer_w = kin.rot[:, :, 2][:, None, :] * st.delta_dot[..., None]
+        rotor_w = omega_w[:, None, :] + steer_w + kin.wheel_speed[..., None] * axle_w
+        v_centre = st.v_c[:, None, :] + np.einsum(
+            'nij,nwj->nwi', kin.rot, _cross(kin.omega_b[:, None, :], kin.rho_b) + kin.rho_dot_b)
+        lever = point - centres
+        v_point = v_centre + _cross(rotor_w, lever)
+        vn = np.einsum('nwi,nwi->nw', v_point, normal)
+        damping = cp.damping_n_s_m * np.clip(pen / cp.damping_ramp_m, 0.0, 1.0)
+        fn = np.where(touching, np.maximum(cp.stiffness_n_m * pen - damping * vn, 0.0), 0.0)
+        v_t = v_point - vn[..., None] * normal
+        speed_t = np.linalg.norm(v_t, axis=-1)
+        coeff = np.minimum(cp.friction_damping_n_s_m,
+                           cp.friction_coefficient * fn / np.maximum(speed_t, 1e-9))
+        force = fn[..., None] * normal - coeff[..., None] * v_t
+        rotor_torque = np.einsum('nwi,nwi->nw', _cross(lever, force), axle_w)
+        return point, force, pen, rotor_torque, touching
+
+    # ----------------------------------------------------------------- derivatives
+    def may_touch(self, st: State) -> bool:
+        """False when no wheel of any robot can reach the ground (skips contact work)."""
+        reach = float(np.max(np.linalg.norm(self.steer_pos_b, axis=1))) + self.c_m \
+            + self.r_wheel_m + 0.05
+        top = max([self.terrain.ledge_height_m, 0.0]
+                  + [b[2] for b in self.terrain.bumps])
+        return bool(np.min(st.x_c[:, 2]) - reach <= top)
+
+    def derivatives(self, st: State, mode: np.ndarray, setpoint: np.ndarray,
+                    kin: Optional[Kinematics] = None, touch: bool = True):
+        """Time derivatives of (x_c, v_c, q, h_w, p, wheel_angle) at a state."""
+        kin = kin or self.kinematics(st)
+        tau = self.motor_torque_nm(mode, setpoint, kin.wheel_speed)
+        dv = np.broadcast_to(self.gravity_w, st.v_c.shape)
+        dh = np.zeros_like(st.h_w)
+        dp = tau
+        if touch:
+            point, force, _, rotor_torque, _ = self.contacts(st, kin)
+            dv = dv + force.sum(axis=1) / self.m_total_kg
+            dh = _cross(point - st.x_c[:, None, :], force).sum(axis=1)
+            dp = tau + rotor_torque
+        omega_q = np.concatenate([kin.omega_b, np.zeros((st.n, 1))], axis=1)
+        dq = 0.5 * quat_multiply(st.q, omega_q)
+        return st.v_c, dv, dq, dh, dp, kin.wheel_speed
+
+    def step(self, st: State, dt_s: float, mode: np.ndarray, setpoint: np.ndarray,
+             steering_target: np.ndarray, frozen: Optional[np.ndarray] = None,
+             kin: Optional[Kinematics] = None) -> State:
+        """Advance every robot by dt_s with RK4; commands are held over the step.
+
+        :param mode: (N,) MODE_TORQUE or MODE_VELOCITY.
+        :param setpoint: (N, 4) N m or rad/s.
+        :param steering_target: (N, 4) steering angle commands [rad].
+        :param frozen: (N,) bool; True holds that robot exactly as it is (a fixture).
+        :param kin: the kinematics of ``st`` when the caller has them already.
+        """
+        touch = self.may_touch(st)
+        acc = self.servo_acceleration(st.delta, st.delta_dot, steering_target, dt_s)
+        d0, dd0 = st.delta, st.delta_dot
+
+        def at(tau_s: float, base: State, k, scale: float) -> State:
+            s = State(x_c=st.x_c + scale * k[0], v_c=st.v_c + scale * k[1],
+                      q=st.q + scale * k[2], h_w=st.h_w + scale * k[3], p=st.p + scale * k[4],
+                      wheel_angle=st.wheel_angle + scale * k[5],
+                      delta=d0 + dd0 * tau_s + 0.5 * acc * tau_s ** 2,
+                      delta_dot=dd0 + acc * tau_s)
+            s.q = s.q / np.linalg.norm(s.q, axis=1, keepdims=True)
+            return s
+
+        k1 = self.derivatives(st, mode, setpoint, kin, touch)
+        k2 = self.derivatives(at(0.5 * dt_s, st, k1, 0.5 * dt_s), mode, setpoint, None, touch)
+        k3 = self.derivatives(at(0.5 * dt_s, st, k2, 0.5 * dt_s), mode, setpoint, None, touch)
+        k4 = self.derivatives(at(dt_s, st, k3, dt_s), mode, setpoint, None, touch)
+        incr = [(a + 2.0 * b + 2.0 * c + d) * (dt_s / 6.0) for a, b, c, d in zip(k1, k2, k3, k4)]
+        new = at(dt_s, st, incr, 1.0)
+        r = self.robot
+        new.delta = np.clip(new.delta, r.steering_min_rad, r.steering_max_rad)
+        at_stop = (new.delta <= r.steering_min_rad) | (new.delta >= r.steering_max_rad)
+        new.delta_dot = np.where(at_stop, 0.0, new.delta_dot)
+        # a servo that has arrived holds its target exactly (and keeps the geometry cache)
+        target = np.clip(steering_target, r.steering_min_rad, r.steering_max_rad)
+        arrived = (np.abs(new.delta - target) < 1e-6) & (np.abs(new.delta_dot) < 1e-4)
+        new.delta = np.where(arrived, target, new.delta)
+        new.delta_dot = np.where(arrived, 0.0, new.delta_dot)
+        if frozen is not None and frozen.any():
+            for f in dataclasses.fields(State):
+                getattr(new, f.name)[frozen] = getattr(st, f.name)[frozen]
+        return new
