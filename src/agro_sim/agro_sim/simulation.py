@@ -174,10 +174,13 @@ class Simulation:
             v_imu = self.dyn.point_velocity_w(new, kin, self.dyn.imu_b)
             self.accel_w = (v_imu - self._imu_velocity_w) / self.dt_s
             self._imu_velocity_w = v_imu
+            before = (self.state.q, self.kin.omega_b)
             self.state, self.kin = new, kin
-            self._track(frozen)
+            self._track(frozen, before)
 
-    def _track(self, frozen: np.ndarray) -> None:
+    def _track(self, frozen: np.ndarray, before: tuple[np.ndarray, np.ndarray]) -> None:
+        """Contact bookkeeping after a step; ``before`` is (q, omega_b) at its start, the
+        last contact-free instant of a landing step."""
         t = self.time_s
         if self.dyn.may_touch(self.state):
             _, _, pen, _, _ = self.dyn.contacts(self.state, self.kin)
@@ -194,11 +197,11 @@ class Simulation:
         landed = np.isfinite(self.touchdown_time_s)
         new_td = any_touch & ~landed & np.isfinite(self.airborne_since_s) & ~frozen
         if new_td.any():
-            att = euler_from_quat(self.state.q)
+            att = euler_from_quat(before[0])
             self.release_time_s = np.where(new_td, self.airborne_since_s, self.release_time_s)
             self.touchdown_time_s = np.where(new_td, t, self.touchdown_time_s)
             self.touch_attitude = np.where(new_td[:, None], att[:, :2], self.touch_attitude)
-            self.touch_rate = np.where(new_td[:, None], self.kin.omega_b, self.touch_rate)
+            self.touch_rate = np.where(new_td[:, None], before[1], self.touch_rate)
             self.first_wheel = np.where(new_td, np.argmax(np.where(touching, pen, -np.inf),
                                                           axis=1), self.first_wheel)
         landed = np.isfinite(self.touchdown_time_s)
