@@ -1,0 +1,138 @@
+"""The paper's aerial attitude law (section IV), no ROS imports.
+
+PD on roll, pitch and yaw errors, ``tau_B = K_P (q_desired - q) - K_D q_dot``, with
+``q = (roll, pitch, yaw)`` the REP-103 angles of the IMU orientation (the IMU is mounted with
+identity rotation in base_link), ``q_desired = (0, 0, yaw held at FREEFALL entry)`` and the
+rates taken from the body angular velocity (the paper's linearisation about level flight,
+where the two agree). Roll and pitch torques go to the wheels (allocation.py); the yaw
+torque goes to the steering, as the paper's ``tau_z = 4 tau_delta``: turning the four
+modules together by beta with acceleration ``beta_dd`` puts ``-4 J_s beta_dd`` on the base
+(``J_s`` = module inertia about its steering axis, ``J_diam + m_W c^2``), so the law
+integrates ``beta_dd = -tau_z / (4 J_s)`` within the servo's acceleration and rate limits
+and keeps ``beta +- alpha`` inside the steering range. With zero yaw gains beta stays 0.
+"""
+from __future__ import annotations
+
+import dataclasses
+import math
+from typing import Any, Mapping, Sequence
+
+import numpy as np
+
+from agro_control.kinematics import steering_from_alpha_beta, wrap_angle
+from agro_control.robot_model import RobotParams
+
+
+@dataclasses.dataclass(frozen=True)
+class AttitudeGains:
+    """Diagonal PD gains: proportional [N m/rad], derivative [N m s/rad]."""
+
+    kp_roll_nm_rad: float
+    kd_roll_nm_s_rad: float
+    kp_pitch_nm_rad: float
+    kd_pitch_nm_s_rad: float
+    kp_yaw_nm_rad: float
+    kd_yaw_nm_s_rad: float
+
+    def __post_init__(self) -> None:
+        for f in dataclasses.fields(self):
+            v = getattr(self, f.name)
+            if not (math.isfinite(v) and v >= 0.0):
+                raise ValueError(f'attitude gain {f.name} must be finite and >= 0, got {v!r}')
+
+    @classmethod
+    def from_mapping(cls, values: Mapping[str, Any]) -> 'AttitudeGains':
+        """From a mapping holding (at least) every field name."""
+        return cls(**{f.name: float(values[f.name]) for f in dataclasses.fields(cls)})
+
+
+@dataclasses.dataclass(frozen=True)
+class AttitudeOutput:
+    """One step of the law."""
+
+    error_rad: np.ndarray         # (3,) roll, pitch, yaw error, desired - measured [rad]
+    rate_rad_s: np.ndarray        # (3,) body rates p, q, r [rad/s]
+    torque_nm: np.ndarray         # (3,) commanded base torque x, y, z [N m]
+    alpha_rad: float              # steering submovement alpha [rad]
+    beta_rad: float               # steering submovement beta [rad]
+    steering_rad: np.ndarray      # (4,) commanded steering angles, FR, FL, RL, RR [rad]
+
+
+def rpy_from_quaternion(x: float, y: float, z: float, w: float) -> tuple[float, float, float]:
+    """REP-103 roll, pitch, yaw [rad] of an [x, y, z, w] quaternion (scalar fast path of
+    :func:`agro_control.rotations.euler_from_quat`)."""
+    roll = math.atan2(2.0 * (w * x + y * z), 1.0 - 2.0 * (x * x + y * y))
+    pitch = math.asin(min(1.0, max(-1.0, 2.0 * (w * y - z * x))))
+    yaw = math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
+    return roll, pitch, yaw
+
+
+class AttitudeLaw:
+    """PD attitude law with yaw through beta. Call :meth:`reset` at FREEFALL entry, then
+    :meth:`step` once per IMU sample.
+
+    :param params: robot parameters (steering range and servo limits, module inertia).
+    :param gains: the PD gains.
+    :param alpha_rad: the freefall alpha [rad] (the paper's pi/4).
+    """
+
+    def __init__(self, params: RobotParams, gains: AttitudeGains, alpha_rad: float) -> None:
+        if not (params.steering_min_rad <= -abs(alpha_rad)
+                and abs(alpha_rad) <= params.steering_max_rad):
+            raise ValueError(f'freefall alpha {alpha_rad} rad is outside the steering range')
+        self.params = params
+        self.gains = gains
+        self.alpha_rad = float(alpha_rad)
+        self.steer_inertia_kg_m2 = (params.wheel_diametral_inertia_kg_m2
+                                    + params.wheel_module_mass_kg * params.steering_offset_m ** 2)
+        a = abs(self.alpha_rad)
+        self.beta_min_rad = params.steering_min_rad + a
+        self.beta_max_rad = params.steering_max_rad - a
+        self.yaw_hold_rad = 0.0
+        self.beta_rad = 0.0
+        self.beta_rate_rad_s = 0.0
+        self._last_time_s: float | None = None
+
+    def reset(self, yaw_rad: float, beta_rad: float = 0.0) -> None:
+        """Start a flight: hold ``yaw_rad`` [rad]; beta starts at ``beta_rad`` [rad] at rest."""
+        self.yaw_hold_rad = float(yaw_rad)
+        self.beta_rad = min(max(float(beta_rad), self.beta_min_rad), self.beta_max_rad)
+        self.beta_rate_rad_s = 0.0
+        self._last_time_s = None
+
+    def errors(self, quat_xyzw: Sequence[float]) -> tuple[float, float, float]:
+        """Roll, pitch, yaw errors (desired - measured) [rad] for an orientation."""
+        roll, pitch, yaw = rpy_from_quaternion(*(float(v) for v in quat_xyzw))
+        return -roll, -pitch, wrap_angle(self.yaw_hold_rad - yaw)
+
+    def step(self, time_s: float, quat_xyzw: Sequence[float],
+             angular_velocity_rad_s: Sequence[float]) -> AttitudeOutput:
+        """One step at IMU sample time ``time_s`` [s] with orientation [x, y, z, w] and body
+        angular velocity [rad/s]."""
+        g = self.gains
+        ex, ey, ez = self.errors(quat_xyzw)
+        p, q, r = (float(v) for v in angular_velocity_rad_s)
+        tx = g.kp_roll_nm_rad * ex - g.kd_roll_nm_s_rad * p
+        ty = g.kp_pitch_nm_rad * ey - g.kd_pitch_nm_s_rad * q
+        tz = g.kp_yaw_nm_rad * ez - g.kd_yaw_nm_s_rad * r
+        dt = 0.0 if self._last_time_s is None else max(0.0, time_s - self._last_time_s)
+        self._last_time_s = time_s
+        if dt > 0.0 and (tz != 0.0 or self.beta_rate_rad_s != 0.0):
+            self._integrate_beta(tz, dt)
+        return AttitudeOutput(
+            error_rad=np.array([ex, ey, ez]), rate_rad_s=np.array([p, q, r]),
+            torque_nm=np.array([tx, ty, tz]), alpha_rad=self.alpha_rad, beta_rad=self.beta_rad,
+            steering_rad=steering_from_alpha_beta(self.alpha_rad, self.beta_rad))
+
+    def _integrate_beta(self, torque_z_nm: float, dt_s: float) -> None:
+        """Advance beta by one step of the steering reaction that gives ``torque_z_nm``."""
+        pr = self.params
+        accel = -torque_z_nm / (4.0 * self.steer_inertia_kg_m2)
+        accel = min(max(accel, -pr.steering_accel_limit_rad_s2), pr.steering_accel_limit_rad_s2)
+        rate = self.beta_rate_rad_s + accel * dt_s
+        rate = min(max(rate, -pr.steering_rate_limit_rad_s), pr.steering_rate_limit_rad_s)
+        beta = self.beta_rad + rate * dt_s
+        if beta <= self.beta_min_rad or beta >= self.beta_max_rad:
+            beta = min(max(beta, self.beta_min_rad), self.beta_max_rad)
+            rate = 0.0
+        self.beta_rad, self.beta_rate_rad_s = beta, rate

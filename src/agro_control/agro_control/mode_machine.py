@@ -1,0 +1,201 @@
+"""AGRO's mode state machine (no ROS imports, deterministic).
+
+States (values equal agro_msgs/Mode's constants):
+
+- GROUND: teleop drives; nothing moves while disarmed.
+- FREEFALL: airborne; the attitude controller owns wheels and steering.
+- LANDING: impact seen; wheels braked, steering held, waiting to settle.
+- FAULT: IMU silent or a driver fault; zero torque until re-armed.
+
+Transitions (each returned as a :class:`Transition` with a reason):
+
+- GROUND -> FREEFALL: armed, and ``|f| < freefall_threshold_m_s2`` on every sample for
+  ``freefall_debounce_s``, timed from the first sample below the threshold (``f`` = measured
+  specific force; 0 in free fall, about g at rest, more when braking or on a bump).
+- FREEFALL -> LANDING: one sample with ``|f| > impact_threshold_m_s2`` (impact), or
+  ``|f| > contact_threshold_m_s2`` on every sample for ``contact_debounce_s`` (sustained
+  ground contact, a soft landing).
+- LANDING -> GROUND: ``|omega| < settle_rate_rad_s`` and ``||f| - g| <
+  settle_accel_tolerance_m_s2`` on every sample for ``settle_time_s``.
+- any -> FAULT (and disarmed): :meth:`check_imu_timeout` with a silence longer than
+  ``imu_timeout_s`` while armed, or :meth:`driver_fault`.
+- arming: :meth:`arm` (refused while the IMU is silent); from FAULT it re-arms into GROUND.
+  :meth:`disarm` from FREEFALL or LANDING returns to GROUND (the mode manager then owns the
+  actuators and commands zero torque).
+
+All timing uses the IMU sample times passed to :meth:`update`, so a recorded stream gives
+the same transitions on any machine. A LANDING never goes back to FREEFALL (a bounce is
+short, and braking the wheels is the right thing then).
+"""
+from __future__ import annotations
+
+import dataclasses
+import enum
+import math
+from typing import Any, Mapping, Optional, Sequence
+
+from agro_control.robot_model import STANDARD_GRAVITY_M_S2
+
+_TIME_EPS_S = 1e-9
+"""Slack on debounce comparisons against sample-time round-off [s]."""
+
+
+class ModeState(enum.IntEnum):
+    """The mode; values are agro_msgs/Mode's constants."""
+
+    GROUND = 0
+    FREEFALL = 1
+    LANDING = 2
+    FAULT = 3
+
+
+@dataclasses.dataclass(frozen=True)
+class ModeConfig:
+    """Detection thresholds and times (units in the names)."""
+
+    freefall_threshold_m_s2: float
+    freefall_debounce_s: float
+    impact_threshold_m_s2: float
+    contact_threshold_m_s2: float
+    contact_debounce_s: float
+    settle_rate_rad_s: float
+    settle_time_s: float
+    settle_accel_tolerance_m_s2: float
+    imu_timeout_s: float
+
+    def __post_init__(self) -> None:
+        for f in dataclasses.fields(self):
+            v = getattr(self, f.name)
+            if not (math.isfinite(v) and v >= 0.0):
+                raise ValueError(f'mode parameter {f.name} must be finite and >= 0, got {v!r}')
+        if not self.freefall_threshold_m_s2 < self.contact_threshold_m_s2 \
+                <= self.impact_threshold_m_s2:
+            raise ValueError('mode parameters: need freefall_threshold < contact_threshold '
+                             '<= impact_threshold')
+
+    @classmethod
+    def from_mapping(cls, values: Mapping[str, Any]) -> 'ModeConfig':
+        """From a mapping holding (at least) every field name."""
+        return cls(**{f.name: float(values[f.name]) for f in dataclasses.fields(cls)})
+
+
+@dataclasses.dataclass(frozen=True)
+class Transition:
+    """A change of state or of the armed flag."""
+
+    time_s: float
+    previous: ModeState
+    state: ModeState
+    armed: bool
+    reason: str
+
+
+class ModeMachine:
+    """The state machine; feed every IMU sample to :meth:`update`."""
+
+    def __init__(self, config: ModeConfig, armed: bool = False) -> None:
+        self.config = config
+        self.state = ModeState.GROUND
+        self.armed = bool(armed)
+        self.reason = 'armed on start' if armed else 'started disarmed'
+        self._below_since_s: Optional[float] = None
+        self._contact_since_s: Optional[float] = None
+        self._settled_since_s: Optional[float] = None
+
+    # -- IMU samples ---------------------------------------------------------------------
+    def update(self, time_s: float, specific_force_m_s2: Sequence[float],
+               angular_velocity_rad_s: Sequence[float]) -> Optional[Transition]:
+        """Process one IMU sample: time [s], specific force [m/s^2] and body rate [rad/s]
+        (3-vectors). Returns the transition it caused, if any."""
+        c = self.config
+        fx, fy, fz = (float(v) for v in specific_force_m_s2)
+        f = math.sqrt(fx * fx + fy * fy + fz * fz)
+        if self.state == ModeState.GROUND:
+            if f < c.freefall_threshold_m_s2:
+                if self._below_since_s is None:
+                    self._below_since_s = time_s
+                below = time_s - self._below_since_s
+                if self.armed and below >= c.freefall_debounce_s - _TIME_EPS_S:
+                    return self._go(time_s, ModeState.FREEFALL,
+                                    f'freefall: |f| < {c.freefall_threshold_m_s2:g} m/s^2 '
+                                    f'for {below * 1e3:.0f} ms')
+            else:
+                self._below_since_s = None
+        elif self.state == ModeState.FREEFALL:
+            if f > c.impact_threshold_m_s2:
+                return self._go(time_s, ModeState.LANDING,
+                                f'impact: |f| = {f:.1f} m/s^2 > {c.impact_threshold_m_s2:g}')
+            if f > c.contact_threshold_m_s2:
+                if self._contact_since_s is None:
+                    self._contact_since_s = time_s
+                held = time_s - self._contact_since_s
+                if held >= c.contact_debounce_s - _TIME_EPS_S:
+                    return self._go(time_s, ModeState.LANDING,
+                                    f'ground contact: |f| > {c.contact_threshold_m_s2:g} m/s^2 '
+                                    f'for {held * 1e3:.0f} ms')
+            else:
+                self._contact_since_s = None
+        elif self.state == ModeState.LANDING:
+            wx, wy, wz = (float(v) for v in angular_velocity_rad_s)
+            rate = math.sqrt(wx * wx + wy * wy + wz * wz)
+            if rate < c.settle_rate_rad_s and \
+                    abs(f - STANDARD_GRAVITY_M_S2) < c.settle_accel_tolerance_m_s2:
+                if self._settled_since_s is None:
+                    self._settled_since_s = time_s
+                held = time_s - self._settled_since_s
+                if held >= c.settle_time_s - _TIME_EPS_S:
+                    return self._go(time_s, ModeState.GROUND,
+                                    f'settled: |omega| < {c.settle_rate_rad_s:g} rad/s '
+                                    f'for {held * 1e3:.0f} ms')
+            else:
+                self._settled_since_s = None
+        return None
+
+    # -- events --------------------------------------------------------------------------
+    def check_imu_timeout(self, time_s: float, silence_s: float) -> Optional[Transition]:
+        """The IMU has been silent for ``silence_s`` [s]: FAULT if armed and longer than
+        ``imu_timeout_s``."""
+        if self.armed and self.state != ModeState.FAULT and silence_s > self.config.imu_timeout_s:
+            return self._go(time_s, ModeState.FAULT,
+                            f'IMU silent for {silence_s * 1e3:.0f} ms '
+                            f'(> {self.config.imu_timeout_s * 1e3:.0f} ms)', armed=False)
+        return None
+
+    def driver_fault(self, time_s: float, reason: str) -> Optional[Transition]:
+        """A driver reported a fault: FAULT (disarmed) from any state."""
+        if self.state == ModeState.FAULT:
+            return None
+        return self._go(time_s, ModeState.FAULT, f'driver fault: {reason}', armed=False)
+
+    def arm(self, time_s: float, imu_silence_s: float) -> tuple[bool, str, Optional[Transition]]:
+        """Arm (the /arm service or the RC arm switch). Refused while the IMU has been silent
+        longer than ``imu_timeout_s`` (``inf`` if never heard). From FAULT it re-arms into
+        GROUND. Returns (accepted, message, transition)."""
+        if imu_silence_s > self.config.imu_timeout_s:
+            return False, 'refused: no IMU data', None
+        if self.state == ModeState.FAULT:
+            return True, 're-armed', self._go(time_s, ModeState.GROUND,
+                                              f're-armed after: {self.reason}', armed=True)
+        if self.armed:
+            return True, 'already armed', None
+        return True, 'armed', self._go(time_s, self.state, 'armed', armed=True)
+
+    def disarm(self, time_s: float) -> Optional[Transition]:
+        """Disarm: nothing moves. FREEFALL and LANDING fall back to GROUND; FAULT stays."""
+        if not self.armed:
+            return None
+        state = ModeState.FAULT if self.state == ModeState.FAULT else ModeState.GROUND
+        return self._go(time_s, state, 'disarmed', armed=False)
+
+    # -- internals -----------------------------------------------------------------------
+    def _go(self, time_s: float, state: ModeState, reason: str,
+            armed: Optional[bool] = None) -> Transition:
+        previous = self.state
+        self.state = state
+        if armed is not None:
+            self.armed = armed
+        self.reason = reason
+        self._below_since_s = None
+        self._contact_since_s = None
+        self._settled_since_s = None
+        return Transition(time_s, previous, state, self.armed, reason)
