@@ -1,0 +1,523 @@
+"""um7_driver: the UM7 IMU on a serial port -> /imu/data, /imu/rpy, /imu/temperature.
+
+A worker thread owns the port (:class:`Um7Device`, plain Python): it configures the sensor
+on every (re)connect, parses the stream, answers service commands and hands stamped
+samples to the node through a queue and a guard condition, so the executor never blocks
+on the port and publishing happens in the executor thread. Frames: see um7_codec.
+"""
+from __future__ import annotations
+
+import dataclasses
+import math
+import queue
+import threading
+import time
+from typing import Any, Callable, Optional
+
+from agro_control.interfaces import (DIAGNOSTICS_TOPIC, IMU_FRAME, IMU_RESET_EKF_SERVICE,
+                                     IMU_RPY_TOPIC, IMU_TEMPERATURE_TOPIC, IMU_TOPIC,
+                                     IMU_ZERO_GYROS_SERVICE, COMMAND_QOS, SENSOR_QOS)
+from agro_control.robot_model import STANDARD_GRAVITY_M_S2
+from diagnostic_msgs.msg import DiagnosticArray
+from geometry_msgs.msg import Vector3Stamped
+import rclpy
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from rclpy.time import Time
+from sensor_msgs.msg import Imu, Temperature
+from std_srvs.srv import Trigger
+
+from agro_drivers import ros_common, um7_codec as codec
+from agro_drivers.serial_link import Logger, SerialLink, StoppableThread
+
+COMMAND_TRIES = 3                  # like DRV2's sendWaitAck, fewer tries (hardware.md)
+ACCEL_UNITS = ('g', 'm/s2')
+RATE_MIN_HZ = 1.0
+BITS_PER_BYTE_8N1 = 10             # start + 8 data + stop
+LINK_BUDGET_FRACTION = 0.9         # warn above 90 % of the line's byte rate
+ALL_PROC_REGISTERS = 12            # batch of all processed data from 97 (hardware.md)
+QUAT_REGISTERS = 3                 # quaternion batch from 109 (DS p52)
+EULER_REGISTERS = 5                # Euler batch from 112 (DS p52)
+QUEUE_MAX = 1000
+
+
+def packet_len(registers: int) -> int:
+    """Bytes of a packet carrying ``registers`` registers."""
+    return codec.HEADER_LEN + codec.REGISTER_LEN * registers + codec.CHECKSUM_LEN
+
+
+@dataclasses.dataclass(frozen=True)
+class Um7Config:
+    """Broadcast configuration written on every (re)connect."""
+
+    rate_hz: int
+    euler_rate_hz: int
+    temperature_rate_hz: int
+    zero_gyros_on_start: bool
+    command_timeout_s: float
+    silence_timeout_s: float
+    euler_rate_lsb_per_deg_s: float
+
+    def bytes_per_s(self) -> float:
+        """Stream bandwidth these rates need [bytes/s]."""
+        return (self.rate_hz * (packet_len(ALL_PROC_REGISTERS) + packet_len(QUAT_REGISTERS))
+                + self.euler_rate_hz * packet_len(EULER_REGISTERS)
+                + self.temperature_rate_hz * packet_len(1))
+
+
+@dataclasses.dataclass
+class _Command:
+    address: int
+    done: threading.Event = dataclasses.field(default_factory=threading.Event)
+    ok: bool = False
+    message: str = ''
+
+
+class Um7Device:
+    """Worker-thread side of the driver (no ROS): link, parser, configuration, commands.
+
+    ``emit(stamp, data)`` receives every decoded data packet, stamped by ``now()`` when its
+    bytes were read.
+    """
+
+    def __init__(self, link: SerialLink, config: Um7Config, logger: Logger,
+                 now: Callable[[], Any], emit: Callable[[Any, codec.Um7Data], None]) -> None:
+        self.link = link
+        self.config = config
+        self.parser = codec.Um7Parser()
+        self._log = logger
+        self._now = now
+        self._emit = emit
+        self._configured_generation = 0
+        self._commands: 'queue.Queue[_Command]' = queue.Queue()
+        self._pending: Optional[tuple[int, bool]] = None   # (address, wants data)
+        self._reply: Optional[codec.Um7Packet] = None
+        self._last_data_mono = time.monotonic()
+        self._silence_reported = False
+        self.firmware: Optional[str] = None
+        self.config_ok: Optional[bool] = None
+        self.data_packets = 0
+        self.command_failures = 0
+        self.unexpected_replies = 0
+
+    # --- worker thread ---------------------------------------------------------------------
+    def step(self) -> None:
+        """One loop turn: (re)configure if needed, read and dispatch, run queued commands."""
+        link = self.link
+        data = link.read()
+        if data:
+            self._dispatch(data)
+        if link.is_open and link.generation != self._configured_generation:
+            self._configured_generation = link.generation
+            self.parser.reset()
+            self.configure()
+        while True:
+            try:
+                cmd = self._commands.get_nowait()
+            except queue.Empty:
+                break
+            cmd.ok, cmd.message = self._run_command(cmd.address)
+            cmd.done.set()
+        if link.is_open:
+            silent_s = time.monotonic() - self._last_data_mono
+            if silent_s > self.config.silence_timeout_s:
+                if not self._silence_reported:
+                    self._silence_reported = True
+                    self._log.warning(f'UM7 silent for {silent_s:.2f} s on {link.port}; '
+                                      'sending the configuration again')
+                self._last_data_mono = time.monotonic()
+                self.configure()
+
+    def _dispatch(self, data: bytes) -> None:
+        stamp = self._now()
+        for pkt in self.parser.feed(data):
+            decoded = None
+            if pkt.data and codec.DREG_HEALTH <= pkt.address < codec.FIRST_COMMAND_ADDRESS:
+                decoded = codec.decode_data(pkt, self.config.euler_rate_lsb_per_deg_s)
+            if decoded is not None:
+                self.data_packets += 1
+                self._last_data_mono = time.monotonic()
+                if self._silence_reported:
+                    self._silence_reported = False
+                    self._log.info('UM7 streaming again')
+                self._emit(stamp, decoded)
+                continue
+            if self._pending is not None and self._matches(pkt):
+                self._reply = pkt
+            else:
+                self.unexpected_replies += 1
+
+    def _matches(self, pkt: codec.Um7Packet) -> bool:
+        address, wants_data = self._pending
+        if pkt.address in (codec.ADDR_BAD_CHECKSUM, codec.ADDR_UNKNOWN_ADDRESS,
+                           codec.ADDR_BAD_BATCH_SIZE):
+            return True
+        return pkt.address == address and (bool(pkt.data) == wants_data or pkt.command_failed)
+
+    def transact(self, request: bytes, address: int, wants_data: bool
+                 ) -> Optional[codec.Um7Packet]:
+        """Send ``request`` and wait for its reply (retrying); data keeps flowing meanwhile.
+        Only call from the worker thread."""
+        for _ in range(COMMAND_TRIES):
+            self._pending = (address, wants_data)
+            self._reply = None
+            if not self.link.write(request):
+                self._pending = None
+                return None
+            deadline = time.monotonic() + self.config.command_timeout_s
+            while self._reply is None and time.monotonic() < deadline and self.link.is_open:
+                data = self.link.read()
+                if data:
+                    self._dispatch(data)
+            reply, self._reply, self._pending = self._reply, None, None
+            if reply is not None:
+                return reply
+        return None
+
+    def configure(self) -> bool:
+        """Write the broadcast rates, optionally zero the gyros, read the firmware revision."""
+        c = self.config
+        ok = True
+        writes = (
+            (codec.CREG_COM_RATES1, 0, 'raw rates off (COM_RATES1)'),
+            (codec.CREG_COM_RATES2, codec.rates2_value(c.temperature_rate_hz, 0),
+             'temperature rate (COM_RATES2)'),
+            (codec.CREG_COM_RATES3, codec.rates3_value(0, 0, 0),
+             'single processed rates off (COM_RATES3)'),
+            (codec.CREG_COM_RATES4, codec.rates4_value(c.rate_hz),
+             'processed gyro/accel rate (COM_RATES4 ALL_PROC)'),
+            (codec.CREG_COM_RATES5, codec.rates5_value(c.rate_hz, c.euler_rate_hz),
+             'quaternion/Euler rates (COM_RATES5)'),
+            (codec.CREG_COM_RATES6, codec.rates6_value(codec.HEALTH_RATE_CODE_1HZ),
+             'health rate (COM_RATES6)'),
+        )
+        for address, value, what in writes:
+            reply = self.transact(codec.write_request(address, value), address, False)
+            if reply is None:
+                self._log.error(f'UM7: no answer to writing {what} (register {address}); '
+                                'configuration abandoned until the next try')
+                self.config_ok = False
+                self._last_data_mono = time.monotonic()
+                return False
+            if reply.command_failed or reply.address != address:
+                self._log.error(f'UM7: writing {what} (register {address}) failed '
+                                f'(reply address {reply.address}, CF={reply.command_failed})')
+                ok = False
+        if c.zero_gyros_on_start:
+            done, message = self._run_command(codec.CMD_ZERO_GYROS)
+            ok = ok and done
+            if not done:
+                self._log.error(f'UM7: zero gyros at start failed: {message}')
+        reply = self.transact(codec.command_request(codec.CMD_GET_FW_REVISION),
+                              codec.CMD_GET_FW_REVISION, True)
+        revision = codec.firmware_revision(reply) if reply is not None else None
+        if revision is None:
+            ok = False
+            self._log.error('UM7: no firmware revision answer (is this a UM7?)')
+        elif not revision.startswith(codec.FW_REVISION_PREFIX):
+            self._log.warning(f'UM7: unexpected firmware revision {revision!r} '
+                              f'(expected {codec.FW_REVISION_PREFIX}xx)')
+        else:
+            self._log.info(f'UM7 firmware {revision}, streaming at {c.rate_hz} Hz')
+        self.firmware = revision
+        self.config_ok = ok
+        self._last_data_mono = time.monotonic()
+        return ok
+
+    def _run_command(self, address: int) -> tuple[bool, str]:
+        if not self.link.is_open:
+            return False, f'port {self.link.port} is not open'
+        reply = self.transact(codec.command_request(address), address, False)
+        if reply is None:
+            self.command_failures += 1
+            return False, f'no answer to command 0x{address:02X}'
+        if reply.command_failed or reply.address != address:
+            self.command_failures += 1
+            return False, (f'command 0x{address:02X} failed (reply address {reply.address}, '
+                           f'CF={reply.command_failed})')
+        return True, f'command 0x{address:02X} complete'
+
+    # --- any thread ------------------------------------------------------------------------
+    def request_command(self, address: int, timeout_s: float) -> tuple[bool, str]:
+        """Queue a command for the worker and wait for its answer (at most ``timeout_s``)."""
+        cmd = _Command(address)
+        self._commands.put(cmd)
+        if not cmd.done.wait(timeout_s):
+            return False, f'command 0x{address:02X}: worker did not answer in {timeout_s} s'
+        return cmd.ok, cmd.message
+
+
+class Um7Driver(Node):
+    """ROS side: parameters, conversion to ROS frames and units, publishing, services."""
+
+    def __init__(self, **kwargs: Any) -> None:
+        super().__init__('um7_driver', **kwargs)
+        d = ros_common.declare
+        port = d(self, 'port', '/dev/ttyUSB0', 'serial device of the UM7')
+        baud = d(self, 'baud', 115200, 'UM7 baud rate (115200: driver/um7py default, no '
+                 'datasheet page; hardware.md)', int_range=(9600, 921600))
+        self.frame_id = d(self, 'frame_id', IMU_FRAME, 'frame_id of the published messages')
+        rate_hz = d(self, 'rate_hz', 200.0, 'broadcast rate requested for processed gyro/'
+                    'accel and quaternion [Hz]', float_range=(RATE_MIN_HZ, codec.MAX_RATE_HZ))
+        euler_rate_hz = d(self, 'euler_rate_hz', 50.0, 'broadcast rate of the Euler packet '
+                          '(/imu/rpy) [Hz]', float_range=(0.0, codec.MAX_RATE_HZ))
+        temperature_rate_hz = d(self, 'temperature_rate_hz', 1.0, 'temperature broadcast '
+                                'rate [Hz]', float_range=(0.0, codec.MAX_RATE_HZ))
+        zero_gyros = d(self, 'zero_gyros_on_start', True, 'send ZERO_GYROS after configuring '
+                       '(keep the robot still at start)')
+        # Uncertain (hardware.md 1, "conflict"): the vendor register map says m/s^2, both
+        # ROS drivers multiply by 9.80665 (g). The node warns when |a| at rest is not 1 g.
+        self.accel_unit = d(self, 'accel_unit', 'g', "unit of DREG_ACCEL_PROC: 'g' or 'm/s2'")
+        # Uncertain: the datasheet (p74) divides Euler rates by 16, um7py by 91.02222.
+        euler_rate_lsb = d(self, 'euler_rate_lsb_per_deg_s', codec.EULER_RATE_LSB_PER_DEG_S_DATASHEET,
+                           'Euler rate scale [LSB per deg/s] (16: datasheet; 91.02222: um7py)',
+                           float_range=(1.0, 1000.0))
+        self.accel_stddev = d(self, 'linear_acceleration_stddev', 4e-3 * STANDARD_GRAVITY_M_S2,
+                              'REP-145 accelerometer noise stddev [m/s^2]',
+                              float_range=(0.0, 100.0))
+        self.gyro_stddev = d(self, 'angular_velocity_stddev', math.radians(0.06),
+                             'REP-145 gyro noise stddev [rad/s]', float_range=(0.0, 10.0))
+        self.orientation_stddev = d(self, 'orientation_stddev', math.radians(3.0),
+                                    'REP-145 orientation stddev [rad]',
+                                    float_range=(0.0, math.pi))
+        # Uncertain: how the UM7 sits in the robot; "NED when sticker side up" is from
+        # ros-drivers/um7 issue #19 only. Rotation sensor(FLU) -> base_link, ZYX.
+        mount = [d(self, f'mount_{a}_rad', 0.0, f'mounting rotation sensor -> base_link, {a} '
+                   '[rad] (R = Rz(yaw) Ry(pitch) Rx(roll))', float_range=(-math.pi, math.pi))
+                 for a in ('roll', 'pitch', 'yaw')]
+        command_timeout_s = d(self, 'command_timeout_s', 0.2, 'wait for a UM7 reply [s], '
+                              f'{COMMAND_TRIES} tries', float_range=(0.001, 10.0))
+        silence_timeout_s = d(self, 'silence_timeout_s', 0.5, 'no data this long with the port '
+                              'open: reconfigure the sensor [s]', float_range=(0.01, 60.0))
+        self.accel_check_s = d(self, 'accel_check_duration_s', 0.5, 'average |a| over this '
+                               'long after connecting to check the accel unit [s]',
+                               float_range=(0.0, 60.0))
+        self.accel_tol_m_s2 = d(self, 'accel_check_tolerance_m_s2', 1.5, 'warn when mean |a| '
+                                'at start differs from 1 g by more [m/s^2]',
+                                float_range=(0.0, 100.0))
+        diag_period_s = d(self, 'diagnostics_period_s', 1.0, 'diagnostics period [s]',
+                          float_range=(0.01, 60.0))
+        if self.accel_unit not in ACCEL_UNITS:
+            raise ValueError(f'accel_unit must be one of {ACCEL_UNITS}, got {self.accel_unit!r}')
+        self._accel_scale = STANDARD_GRAVITY_M_S2 if self.accel_unit == 'g' else 1.0
+        self.converter = codec.FrameConverter(*mount)
+
+        config = Um7Config(int(round(rate_hz)), int(round(euler_rate_hz)),
+                           int(round(temperature_rate_hz)), zero_gyros, command_timeout_s,
+                           silence_timeout_s, euler_rate_lsb)
+        capacity = baud / BITS_PER_BYTE_8N1
+        if config.bytes_per_s() > LINK_BUDGET_FRACTION * capacity:
+            self.get_logger().warning(
+                f'UM7 rates need {config.bytes_per_s():.0f} bytes/s but {baud} baud carries '
+                f'{capacity:.0f}: packets will be dropped. Lower rate_hz/euler_rate_hz or '
+                'raise the sensor baud (COM_SETTINGS).')
+
+        self.imu_pub = self.create_publisher(Imu, IMU_TOPIC, SENSOR_QOS)
+        self.rpy_pub = self.create_publisher(Vector3Stamped, IMU_RPY_TOPIC, SENSOR_QOS)
+        self.temp_pub = self.create_publisher(Temperature, IMU_TEMPERATURE_TOPIC, SENSOR_QOS)
+        self.diag_pub = self.create_publisher(DiagnosticArray, DIAGNOSTICS_TOPIC, COMMAND_QOS)
+        self.create_service(Trigger, IMU_ZERO_GYROS_SERVICE, self._on_zero_gyros)
+        self.create_service(Trigger, IMU_RESET_EKF_SERVICE, self._on_reset_ekf)
+
+        self._queue: 'queue.Queue[tuple[Any, codec.Um7Data]]' = queue.Queue(QUEUE_MAX)
+        self._wake = self.create_guard_condition(self._drain)
+        self._accel: Optional[tuple[float, float, float]] = None
+        self._quat: Optional[codec.Quat] = None
+        self._health = 0
+        self._temperature_c: Optional[float] = None
+        self._euler_rate: Optional[tuple[float, float, float]] = None
+        self._dropped = 0
+        self._published = 0
+        self._last_publish_s: Optional[float] = None
+        self._accel_check: list[float] = []
+        self._accel_check_z: list[float] = []
+        self._accel_check_start: Optional[float] = None
+        self._accel_check_generation = 0
+        self.accel_check_result = 'pending'
+        self._command_wait_s = command_timeout_s * COMMAND_TRIES * 2 + 0.5
+
+        self.link = SerialLink(port, baud, self.get_logger(), name='um7_driver')
+        self.device = Um7Device(self.link, config, self.get_logger(),
+                                lambda: self.get_clock().now(), self._enqueue)
+        self.create_timer(diag_period_s, self._publish_diagnostics)
+        self._thread = StoppableThread('um7_io', self.device.step, self.get_logger())
+        self._thread.start()
+
+    # --- data path -----------------------------------------------------------------------
+    def _enqueue(self, stamp: Time, data: codec.Um7Data) -> None:
+        try:
+            self._queue.put_nowait((stamp, data))
+        except queue.Full:
+            self._dropped += 1
+        self._wake.trigger()
+
+    def _drain(self) -> None:
+        while True:
+            try:
+                stamp, data = self._queue.get_nowait()
+            except queue.Empty:
+                return
+            self._handle(stamp, data)
+
+    def _handle(self, stamp: Time, data: codec.Um7Data) -> None:
+        if data.quaternion_wxyz is not None:
+            try:
+                self._quat = self.converter.orientation(data.quaternion_wxyz)
+            except ValueError:
+                self.get_logger().warning('UM7: zero quaternion ignored',
+                                          throttle_duration_sec=1.0)
+        if data.accel is not None:
+            self._accel = self.converter.vector([a * self._accel_scale for a in data.accel])
+            self._check_accel(self._accel)
+        if data.health is not None:
+            if data.health != self._health and codec.health_flags(data.health):
+                self.get_logger().warning(
+                    f'UM7 health: {", ".join(codec.health_flags(data.health))}')
+            self._health = data.health
+        if data.euler_rate_deg_s is not None:
+            self._euler_rate = data.euler_rate_deg_s
+        if data.temperature_c is not None:
+            self._temperature_c = data.temperature_c
+            msg = Temperature()
+            msg.header.stamp = stamp.to_msg()
+            msg.header.frame_id = self.frame_id
+            msg.temperature = float(data.temperature_c)
+            self.temp_pub.publish(msg)
+        if data.euler_deg is not None:
+            roll, pitch, yaw = self.converter.euler(data.euler_deg)
+            msg = Vector3Stamped()
+            msg.header.stamp = stamp.to_msg()
+            msg.header.frame_id = self.frame_id
+            msg.vector.x, msg.vector.y, msg.vector.z = roll, pitch, yaw
+            self.rpy_pub.publish(msg)
+        if data.gyro_deg_s is not None:
+            self._publish_imu(stamp, data.gyro_deg_s)
+
+    def _publish_imu(self, stamp: Time, gyro_deg_s: tuple[float, float, float]) -> None:
+        msg = Imu()
+        msg.header.stamp = stamp.to_msg()
+        msg.header.frame_id = self.frame_id
+        gx, gy, gz = self.converter.vector([math.radians(g) for g in gyro_deg_s])
+        msg.angular_velocity.x, msg.angular_velocity.y, msg.angular_velocity.z = gx, gy, gz
+        gv = self.gyro_stddev ** 2
+        msg.angular_velocity_covariance = [gv, 0.0, 0.0, 0.0, gv, 0.0, 0.0, 0.0, gv]
+        if self._accel is not None:
+            ax, ay, az = self._accel
+            msg.linear_acceleration.x, msg.linear_acceleration.y = ax, ay
+            msg.linear_acceleration.z = az
+            av = self.accel_stddev ** 2
+            msg.linear_acceleration_covariance = [av, 0.0, 0.0, 0.0, av, 0.0, 0.0, 0.0, av]
+        else:
+            msg.linear_acceleration_covariance[0] = -1.0   # REP-145: not reported yet
+        if self._quat is not None:
+            w, x, y, z = self._quat
+            msg.orientation.w, msg.orientation.x = w, x
+            msg.orientation.y, msg.orientation.z = y, z
+            ov = self.orientation_stddev ** 2
+            msg.orientation_covariance = [ov, 0.0, 0.0, 0.0, ov, 0.0, 0.0, 0.0, ov]
+        else:
+            msg.orientation_covariance[0] = -1.0
+        self.imu_pub.publish(msg)
+        self._published += 1
+        self._last_publish_s = time.monotonic()
+
+    def _check_accel(self, accel_m_s2: tuple[float, float, float]) -> None:
+        """Once per connection: mean |a| over the first seconds must be about 1 g."""
+        if self._accel_check_generation == self.link.generation or self.accel_check_s <= 0.0:
+            return
+        now = time.monotonic()
+        if self._accel_check_start is None:
+            self._accel_check_start = now
+        self._accel_check.append(math.sqrt(sum(a * a for a in accel_m_s2)))
+        self._accel_check_z.append(accel_m_s2[2])
+        if now - self._accel_check_start < self.accel_check_s:
+            return
+        mean = sum(self._accel_check) / len(self._accel_check)
+        mean_z = sum(self._accel_check_z) / len(self._accel_check_z)
+        self._accel_check, self._accel_check_z = [], []
+        self._accel_check_start = None
+        self._accel_check_generation = self.link.generation
+        g = STANDARD_GRAVITY_M_S2
+        if abs(mean - g) > self.accel_tol_m_s2:
+            other = 'm/s2' if self.accel_unit == 'g' else 'g'
+            self.accel_check_result = f'|a| {mean:.2f} m/s^2'
+            self.get_logger().warning(
+                f"UM7: mean |accel| at start is {mean:.3f} m/s^2 with accel_unit "
+                f"'{self.accel_unit}', expected {g:.3f} at rest: the unit is probably "
+                f"'{other}' (or the robot was moving)")
+        elif mean_z < 0.0:
+            self.accel_check_result = f'z {mean_z:.2f} m/s^2'
+            self.get_logger().warning(
+                f'UM7: z acceleration at start is {mean_z:.3f} m/s^2; REP-145 wants +g with '
+                'z up: sensor upside down or mount_* parameters wrong')
+        else:
+            self.accel_check_result = 'ok'
+
+    # --- services --------------------------------------------------------------------------
+    def _command_service(self, address: int, response: Trigger.Response) -> Trigger.Response:
+        ok, message = self.device.request_command(address, self._command_wait_s)
+        response.success, response.message = ok, message
+        if not ok:
+            self.get_logger().error(f'UM7: {message}')
+        return response
+
+    def _on_zero_gyros(self, _req: Trigger.Request, res: Trigger.Response) -> Trigger.Response:
+        return self._command_service(codec.CMD_ZERO_GYROS, res)
+
+    def _on_reset_ekf(self, _req: Trigger.Request, res: Trigger.Response) -> Trigger.Response:
+        return self._command_service(codec.CMD_RESET_EKF, res)
+
+    # --- diagnostics -------------------------------------------------------------------------
+    def _publish_diagnostics(self) -> None:
+        st = self.device.parser.stats
+        flags = codec.health_flags(self._health)
+        silent = (self._last_publish_s is None
+                  or time.monotonic() - self._last_publish_s > self.device.config.silence_timeout_s)
+        if not self.link.is_open:
+            level, message = ros_common.ERROR, f'port {self.link.port} not open'
+        elif silent:
+            level, message = ros_common.WARN, 'no IMU data'
+        elif flags or self.device.config_ok is False:
+            level, message = ros_common.WARN, ('health: ' + ', '.join(flags) if flags
+                                               else 'configuration not acknowledged')
+        else:
+            level, message = ros_common.OK, 'streaming'
+        values = {
+            'port': self.link.port, 'port_open': self.link.is_open,
+            'port_losses': self.link.losses, 'firmware': self.device.firmware,
+            'packets': st.packets, 'data_packets': self.device.data_packets,
+            'bad_checksums': st.bad_checksums, 'bad_headers': st.bad_headers,
+            'resyncs': st.resyncs, 'bytes_discarded': st.bytes_discarded,
+            'imu_published': self._published, 'queue_dropped': self._dropped,
+            'command_failures': self.device.command_failures,
+            'health': f'0x{self._health:X}', 'temperature_c': self._temperature_c,
+            'euler_rate_deg_s': self._euler_rate, 'accel_unit': self.accel_unit,
+            'accel_check': self.accel_check_result,
+        }
+        self.diag_pub.publish(ros_common.diagnostic_array(
+            self, [ros_common.status(self, f'um7@{self.link.port}', level, message, values)]))
+
+    def destroy_node(self) -> None:
+        """Stop the worker thread and close the port before the node goes."""
+        self._thread.stop()
+        self.link.close()
+        super().destroy_node()
+
+
+def main(args: Optional[list[str]] = None) -> None:
+    """Entry point of ``um7_driver``."""
+    rclpy.init(args=args)
+    node = None
+    try:
+        node = Um7Driver()
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+
+
+if __name__ == '__main__':
+    main()

@@ -1,0 +1,307 @@
+"""Shared fixtures: emulated serial devices on pty pairs and an in-process ROS harness.
+
+Each emulated device plays the device's side of the protocol on the pty master in a
+thread; the driver opens a stable symlink to the pty slave, so a test can "unplug" the
+device (close the pty) and "replug" it (a new pty behind the same symlink).
+"""
+from __future__ import annotations
+
+import os
+import select
+import struct
+import threading
+import time
+import tty
+from pathlib import Path
+from typing import Any, Callable, Optional
+
+import pytest
+import rclpy
+from rclpy.context import Context
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.node import Node
+
+Handler = Callable[['PtyDevice', bytes], None]
+
+
+class PtyDevice:
+    """A pty pair behind the symlink ``path``; ``handler(dev, data)`` gets bytes the driver
+    wrote, ``tick(dev)`` runs every ``tick_period_s`` (for streaming devices)."""
+
+    def __init__(self, path: Path, handler: Optional[Handler] = None,
+                 tick: Optional[Callable[['PtyDevice'], None]] = None,
+                 tick_period_s: float = 0.01) -> None:
+        self.path = path
+        self.handler = handler
+        self.tick = tick
+        self.tick_period_s = tick_period_s
+        self.received = bytearray()
+        self._lock = threading.Lock()
+        self._master: Optional[int] = None
+        self._slave: Optional[int] = None
+        self._plug()
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._run, name=f'pty:{path.name}', daemon=True)
+        self._thread.start()
+
+    def _plug(self) -> None:
+        master, slave = os.openpty()
+        tty.setraw(slave)
+        tty.setraw(master)
+        os.set_blocking(master, False)
+        tmp = self.path.with_name(self.path.name + '.new')
+        if tmp.is_symlink() or tmp.exists():
+            tmp.unlink()
+        os.symlink(os.ttyname(slave), tmp)
+        os.replace(tmp, self.path)
+        with self._lock:
+            self._master, self._slave = master, slave
+
+    @property
+    def plugged(self) -> bool:
+        """True while the pty exists."""
+        return self._master is not None
+
+    def unplug(self) -> None:
+        """The device disappears: the pty closes, the driver's fd errors (EIO)."""
+        with self._lock:
+            master, slave = self._master, self._slave
+            self._master = self._slave = None
+        for fd in (master, slave):
+            if fd is not None:
+                os.close(fd)
+
+    def replug(self) -> None:
+        """The device comes back: a new pty behind the same symlink."""
+        self._plug()
+
+    def write(self, data: bytes) -> int:
+        """Send bytes to the driver (dropped when unplugged or the pty is full)."""
+        with self._lock:
+            if self._master is None:
+                return 0
+            try:
+                return os.write(self._master, data)
+            except (BlockingIOError, OSError):
+                return 0
+
+    def _run(self) -> None:
+        next_tick = time.monotonic()
+        while not self._stop.is_set():
+            master = self._master
+            timeout = max(0.0, next_tick - time.monotonic()) if self.tick else 0.01
+            if master is None:
+                time.sleep(min(timeout, 0.01) or 0.001)
+            else:
+                try:
+                    ready, _, _ = select.select([master], [], [], min(timeout, 0.01))
+                except (OSError, ValueError):
+                    ready = []
+                if ready:
+                    try:
+                        with self._lock:
+                            data = os.read(master, 4096) if self._master == master else b''
+                    except (BlockingIOError, OSError):
+                        data = b''
+                    if data:
+                        self.received += data
+                        if self.handler is not None:
+                            self.handler(self, data)
+            if self.tick is not None and time.monotonic() >= next_tick:
+                next_tick += self.tick_period_s
+                if next_tick < time.monotonic():
+                    next_tick = time.monotonic() + self.tick_period_s
+                if self._master is not None:
+                    self.tick(self)
+
+    def close(self) -> None:
+        """Stop the thread and close the pty."""
+        self._stop.set()
+        self._thread.join(2.0)
+        self.unplug()
+
+
+@pytest.fixture
+def pty_factory(tmp_path: Path):
+    """Make PtyDevice objects that are closed after the test."""
+    made: list[PtyDevice] = []
+
+    def make(name: str, **kwargs: Any) -> PtyDevice:
+        dev = PtyDevice(tmp_path / name, **kwargs)
+        made.append(dev)
+        return dev
+
+    yield make
+    for dev in made:
+        dev.close()
+
+
+class RosHarness:
+    """One private context, one executor, a probe node; spin until a condition holds."""
+
+    def __init__(self) -> None:
+        self.context = Context()
+        rclpy.init(context=self.context)
+        self.executor = SingleThreadedExecutor(context=self.context)
+        self.probe = rclpy.create_node('probe', context=self.context)
+        self.executor.add_node(self.probe)
+        self.nodes: list[Node] = []
+
+    def add(self, node: Node) -> Node:
+        """Spin ``node`` in the harness and destroy it at the end."""
+        self.nodes.append(node)
+        self.executor.add_node(node)
+        return node
+
+    def remove(self, node: Node) -> None:
+        """Destroy ``node`` now (e.g. to test its shutdown)."""
+        self.executor.remove_node(node)
+        self.nodes.remove(node)
+        node.destroy_node()
+
+    def spin_until(self, cond: Callable[[], bool], timeout_s: float = 5.0) -> bool:
+        """Spin until ``cond()`` is true or the deadline passes; returns ``cond()``."""
+        deadline = time.monotonic() + timeout_s
+        while time.monotonic() < deadline:
+            if cond():
+                return True
+            self.executor.spin_once(timeout_sec=0.02)
+        return cond()
+
+    def spin_for(self, seconds: float) -> None:
+        """Spin for a while."""
+        deadline = time.monotonic() + seconds
+        while time.monotonic() < deadline:
+            self.executor.spin_once(timeout_sec=0.02)
+
+    def collect(self, msg_type: Any, topic: str, qos: Any) -> list[Any]:
+        """A list that fills with every message the probe receives on ``topic``."""
+        got: list[Any] = []
+        self.probe.create_subscription(msg_type, topic, got.append, qos)
+        return got
+
+    def shutdown(self) -> None:
+        """Destroy every node and shut the context down."""
+        for node in list(self.nodes):
+            self.executor.remove_node(node)
+            node.destroy_node()
+        self.nodes.clear()
+        self.probe.destroy_node()
+        self.executor.shutdown()
+        rclpy.shutdown(context=self.context)
+
+
+@pytest.fixture
+def ros():
+    """An in-process ROS graph (see RosHarness)."""
+    harness = RosHarness()
+    yield harness
+    harness.shutdown()
+
+
+# --- independent UM7 device side (does not use agro_drivers.um7_codec) -----------------------
+def um7_packet(address: int, data: bytes = b'', batch: Optional[bool] = None,
+               cf: bool = False) -> bytes:
+    """Build a UM7 packet from the datasheet layout (hardware.md 1), for emulators."""
+    n = len(data) // 4
+    if batch is None:
+        batch = n > 1
+    pt = (0x80 if n else 0) | ((0x40 | (n << 2)) if batch else 0) | (0x01 if cf else 0)
+    body = b'snp' + bytes((pt, address)) + data
+    return body + struct.pack('>H', sum(body) & 0xFFFF)
+
+
+class Um7Emulator:
+    """A UM7: answers writes (COMMAND_COMPLETE), commands, GET_FW_REVISION, and streams
+    processed data, quaternion and Euler packets once their rates are written."""
+
+    QUAT_LSB = 29789.09091
+    EULER_LSB = 91.02222
+    RATE_LSB = 16.0
+
+    def __init__(self) -> None:
+        self.writes: dict[int, int] = {}
+        self.write_log: list[tuple[int, int]] = []
+        self.commands: list[int] = []
+        self.answer = True
+        self.stream = True
+        self.firmware = b'U71C'
+        self.gyro_deg_s = (0.0, 0.0, 0.0)
+        self.accel = (0.0, 0.0, -1.0)          # g, sensor z down: specific force -1 g on z
+        self.quat = (1.0, 0.0, 0.0, 0.0)
+        self.euler_deg = (0.0, 0.0, 0.0)
+        self.euler_rate_deg_s = (0.0, 0.0, 0.0)
+        self.temperature_c = 31.5
+        self.ticks = 0
+        self._buf = bytearray()
+
+    def on_bytes(self, dev: PtyDevice, data: bytes) -> None:
+        self._buf += data
+        while True:
+            i = self._buf.find(b'snp')
+            if i < 0 or len(self._buf) - i < 7:
+                return
+            pt = self._buf[i + 3]
+            n = 0
+            if pt & 0x80:
+                n = ((pt >> 2) & 0x0F) if pt & 0x40 else 1
+            end = i + 7 + 4 * n
+            if len(self._buf) < end:
+                return
+            pkt = bytes(self._buf[i:end])
+            del self._buf[:end]
+            if sum(pkt[:-2]) & 0xFFFF != struct.unpack('>H', pkt[-2:])[0]:
+                if self.answer:
+                    dev.write(um7_packet(253))
+                continue
+            address = pkt[4]
+            if n:
+                value = struct.unpack('>I', pkt[5:9])[0]
+                self.writes[address] = value
+                self.write_log.append((address, value))
+                if self.answer:
+                    dev.write(um7_packet(address))
+            else:
+                self.commands.append(address)
+                if not self.answer:
+                    continue
+                if address == 0xAA:
+                    dev.write(um7_packet(0xAA, self.firmware))
+                elif address >= 0xAA:
+                    dev.write(um7_packet(address))
+
+    def packets(self) -> bytes:
+        """One streaming period's packets, as the configured rates ask."""
+        out = b''
+        rates4 = self.writes.get(4, 0) & 0xFF
+        rates5 = self.writes.get(5, 0)
+        if rates4:
+            f = struct.pack('>3ff3ff3ff', *self.gyro_deg_s, 1.0, *self.accel, 1.0,
+                            0.0, 0.0, 0.0, 1.0)
+            out += um7_packet(97, f)
+        if (rates5 >> 24) & 0xFF:
+            q = [int(round(c * self.QUAT_LSB)) for c in self.quat]
+            out += um7_packet(109, struct.pack('>4hf', *q, 1.0))
+        if (rates5 >> 16) & 0xFF:
+            e = [int(round(a * self.EULER_LSB)) for a in self.euler_deg]
+            r = [int(round(a * self.RATE_LSB)) for a in self.euler_rate_deg_s]
+            out += um7_packet(112, struct.pack('>3hh3hhf', e[0], e[1], e[2], 0,
+                                               r[0], r[1], r[2], 0, 1.0))
+        if (self.writes.get(2, 0) >> 24) & 0xFF and self.ticks % 10 == 0:
+            out += um7_packet(95, struct.pack('>f', self.temperature_c))
+        return out
+
+    def on_tick(self, dev: PtyDevice) -> None:
+        self.ticks += 1
+        if self.stream:
+            data = self.packets()
+            if data:
+                dev.write(data)
+
+
+@pytest.fixture
+def um7_device(pty_factory):
+    """(emulator, PtyDevice) of a streaming UM7."""
+    emu = Um7Emulator()
+    dev = pty_factory('ttyUM7', handler=emu.on_bytes, tick=emu.on_tick, tick_period_s=0.01)
+    return emu, dev
