@@ -1,0 +1,440 @@
+"""Throw figures: release, touchdown, attitude at touchdown, settling, peaks (no rclpy).
+
+The figures come from the IMU alone wherever possible (``/imu/data``), so they are the
+same for a simulated throw and for a bag recorded on the real robot:
+
+- **release**: the first IMU sample whose specific force ``|a|`` is below
+  ``release_threshold_g`` (0.3 g) and stays below for ``release_min_samples`` (3) samples.
+  In free fall the accelerometer reads about 0 g; in the hand or on the floor about 1 g or
+  more. The first free-fall sample lies at most one IMU period after the true release.
+- **touchdown**: the first sample after release with ``|a|`` above
+  ``touchdown_threshold_g`` (2 g). A wheel hitting the floor decelerates the base at many
+  g within milliseconds, so the IMU sees the contact within one sample; the simulator's
+  ground-truth first-contact time (``/sim/touchdown``) lies within one IMU period before.
+- **attitude and rate at touchdown**: from the last IMU sample *before* the touchdown
+  sample (the orientation estimate, ZYX Euler; the body-rate norm), i.e. the state the
+  landing starts from.
+- ``first_wheel`` and ``wheel_contact_spread_s`` exist only in simulation (from the
+  ``/sim/touchdown`` event); they are None for a robot bag.
+
+Build a :class:`ThrowSeries` with :class:`SeriesBuilder` (live, message by message, as
+``agro throw`` does) or :func:`series_from_bag` (``agro report``), then call
+:func:`compute_figures`; :func:`format_figures` and :func:`format_comparison` print them.
+"""
+from __future__ import annotations
+
+import dataclasses
+import math
+from typing import Any, Iterable, Optional
+
+from agro_control.robot_model import WHEEL_NAMES
+from agro_control.rotations import euler_from_quat
+import numpy as np
+
+G_M_S2 = 9.80665
+"""Standard gravity [m/s^2]: the unit of the acceleration figures."""
+
+# Topic names (the same as agro_control.interfaces, which imports rclpy; a test checks).
+IMU_TOPIC = '/imu/data'
+MODE_TOPIC = '/mode'
+WHEEL_COMMAND_TOPIC = '/wheels/command'
+WHEEL_STATE_TOPIC = '/wheels/state'
+ATTITUDE_STATE_TOPIC = '/attitude/state'
+SIM_TOUCHDOWN_TOPIC = '/sim/touchdown'
+
+SERIES_TOPICS: tuple[str, ...] = (IMU_TOPIC, MODE_TOPIC, WHEEL_COMMAND_TOPIC,
+                                  WHEEL_STATE_TOPIC, ATTITUDE_STATE_TOPIC, SIM_TOUCHDOWN_TOPIC)
+"""The topics a :class:`ThrowSeries` is built from."""
+
+MODE_NAMES: dict[int, str] = {0: 'GROUND', 1: 'FREEFALL', 2: 'LANDING', 3: 'FAULT'}
+"""agro_msgs/Mode state constants by value."""
+
+WHEEL_MODE_TORQUE = 0
+"""agro_msgs/WheelCommand.MODE_TORQUE."""
+
+FIGURE_KEYS: tuple[str, ...] = (
+    'release_time_s', 'touchdown_time_s', 'fall_duration_s', 'roll_deg_at_touchdown',
+    'pitch_deg_at_touchdown', 'rate_rad_s_at_touchdown', 'settle_time_s', 'peak_accel_g',
+    'first_wheel', 'wheel_contact_spread_s', 'peak_wheel_torque_nm', 'peak_wheel_speed_rad_s',
+    'torque_saturated_s', 'detection_delay_s', 'mode_sequence',
+)
+"""The keys of :func:`compute_figures` (and of ``agro throw --json``), in print order."""
+
+FIGURE_LABELS: dict[str, tuple[str, str]] = {
+    'release_time_s': ('release time', 's'),
+    'touchdown_time_s': ('touchdown time', 's'),
+    'fall_duration_s': ('fall duration', 's'),
+    'roll_deg_at_touchdown': ('roll at touchdown', 'deg'),
+    'pitch_deg_at_touchdown': ('pitch at touchdown', 'deg'),
+    'rate_rad_s_at_touchdown': ('body rate at touchdown', 'rad/s'),
+    'settle_time_s': ('settle time (|roll|,|pitch| <= 2 deg)', 's'),
+    'peak_accel_g': ('peak acceleration after touchdown', 'g'),
+    'first_wheel': ('first wheel to touch', ''),
+    'wheel_contact_spread_s': ('wheel contact spread', 's'),
+    'peak_wheel_torque_nm': ('peak wheel torque', 'N m'),
+    'peak_wheel_speed_rad_s': ('peak wheel speed', 'rad/s'),
+    'torque_saturated_s': ('time torque-saturated', 's'),
+    'detection_delay_s': ('free-fall detection delay', 's'),
+    'mode_sequence': ('modes entered', ''),
+}
+"""Human-readable label and unit of each figure."""
+
+
+def _empty(*shape: int) -> np.ndarray:
+    return np.zeros((0,) + shape)
+
+
+@dataclasses.dataclass
+class ThrowSeries:
+    """Time series of one throw. Times are ROS times [s] (header stamps; sim time in
+    simulation). Wheel columns follow ``WHEEL_NAMES`` order."""
+
+    imu_t_s: np.ndarray = dataclasses.field(default_factory=lambda: _empty())
+    imu_quat_xyzw: np.ndarray = dataclasses.field(default_factory=lambda: _empty(4))
+    imu_gyro_rad_s: np.ndarray = dataclasses.field(default_factory=lambda: _empty(3))
+    imu_accel_m_s2: np.ndarray = dataclasses.field(default_factory=lambda: _empty(3))
+    """IMU specific force [m/s^2] (+g up at rest)."""
+    cmd_t_s: np.ndarray = dataclasses.field(default_factory=lambda: _empty())
+    cmd_mode: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(0, dtype=int))
+    """WheelCommand mode: 0 torque, 1 velocity."""
+    cmd_setpoint: np.ndarray = dataclasses.field(default_factory=lambda: _empty(4))
+    """[N m] in torque mode, [rad/s] in velocity mode."""
+    att_t_s: np.ndarray = dataclasses.field(default_factory=lambda: _empty())
+    att_commanded_torque_nm: np.ndarray = dataclasses.field(default_factory=lambda: _empty(3))
+    """Base torque asked by the attitude law, body x, y, z [N m]."""
+    att_wheel_torque_nm: np.ndarray = dataclasses.field(default_factory=lambda: _empty(4))
+    """Commanded wheel torques within the limits [N m]."""
+    att_saturated: np.ndarray = dataclasses.field(
+        default_factory=lambda: np.zeros(0, dtype=bool))
+    wheel_t_s: np.ndarray = dataclasses.field(default_factory=lambda: _empty())
+    wheel_velocity_rad_s: np.ndarray = dataclasses.field(default_factory=lambda: _empty(4))
+    """Measured wheel speeds [rad/s]; NaN until a wheel is first reported."""
+    modes: list[tuple[float, str]] = dataclasses.field(default_factory=list)
+    """Every /mode message received: (time [s], state name)."""
+    touchdown: Optional[dict[str, Any]] = None
+    """The simulator's /sim/touchdown ground truth (keys: release_time_s,
+    touchdown_time_s, roll_rad, pitch_rad, angular_velocity_rad_s, first_wheel,
+    first_wheel_name, contact_time_s, contact_spread_s, peak_accel_g,
+    max_penetration_m), or None (robot bags)."""
+
+    @property
+    def roll_pitch_rad(self) -> np.ndarray:
+        """(N, 2) roll and pitch [rad] of the IMU orientation (ZYX Euler)."""
+        if len(self.imu_t_s) == 0:
+            return _empty(2)
+        return euler_from_quat(self.imu_quat_xyzw)[:, :2]
+
+    @property
+    def accel_g(self) -> np.ndarray:
+        """(N,) |specific force| [g]."""
+        return np.linalg.norm(self.imu_accel_m_s2, axis=1) / G_M_S2 if len(self.imu_t_s) \
+            else _empty()
+
+
+# --------------------------------------------------------------------------------------
+# Building series from messages
+
+def _stamp_s(msg: Any, fallback_ns: int) -> float:
+    """header.stamp in seconds, or the log time when the stamp is zero."""
+    header = getattr(msg, 'header', None)
+    if header is not None:
+        stamp = header.stamp
+        if stamp.sec != 0 or stamp.nanosec != 0:
+            return stamp.sec + stamp.nanosec * 1e-9
+    return fallback_ns * 1e-9
+
+
+def _wheel_index(name: str) -> Optional[int]:
+    for i, wheel in enumerate(WHEEL_NAMES):
+        if name == wheel or name.startswith(wheel):
+            return i
+    return None
+
+
+class SeriesBuilder:
+    """Accumulates messages (rclpy message objects or anything with the same attributes)
+    into a :class:`ThrowSeries`.
+
+    Usage: ``b = SeriesBuilder(); b.add(topic, msg, log_time_ns)`` for each message (any
+    topic; those outside :data:`SERIES_TOPICS` are ignored), then ``b.build()``.
+    """
+
+    def __init__(self) -> None:
+        self._imu: list[list[float]] = []
+        self._cmd: list[list[float]] = []
+        self._att: list[list[float]] = []
+        self._wheel: list[list[float]] = []
+        self._wheel_last = [math.nan] * len(WHEEL_NAMES)
+        self._modes: list[tuple[float, str]] = []
+        self._touchdown: Optional[dict[str, Any]] = None
+
+    def add(self, topic: str, msg: Any, log_time_ns: int = 0) -> None:
+        """Take one message.
+
+        :param topic: the topic it came on.
+        :param msg: the message.
+        :param log_time_ns: receive time [ns], used when the header stamp is zero.
+        """
+        if topic == IMU_TOPIC:
+            q, w, a = msg.orientation, msg.angular_velocity, msg.linear_acceleration
+            self._imu.append([_stamp_s(msg, log_time_ns), q.x, q.y, q.z, q.w,
+                              w.x, w.y, w.z, a.x, a.y, a.z])
+        elif topic == WHEEL_COMMAND_TOPIC:
+            self._cmd.append([_stamp_s(msg, log_time_ns), float(msg.mode),
+                              *[float(v) for v in msg.setpoint]])
+        elif topic == ATTITUDE_STATE_TOPIC:
+            tau = msg.commanded_torque
+            self._att.append([_stamp_s(msg, log_time_ns), tau.x, tau.y, tau.z,
+                              *[float(v) for v in msg.wheel_torque],
+                              1.0 if msg.saturated else 0.0])
+        elif topic == WHEEL_STATE_TOPIC:
+            names = list(msg.name)
+            velocities = list(msg.velocity)
+            if not names and len(velocities) == len(WHEEL_NAMES):
+                names = list(WHEEL_NAMES)
+            for name, v in zip(names, velocities):
+                i = _wheel_index(name)
+                if i is not None:
+                    self._wheel_last[i] = float(v)
+            self._wheel.append([_stamp_s(msg, log_time_ns), *self._wheel_last])
+        elif topic == MODE_TOPIC:
+            name = MODE_NAMES.get(int(msg.state), f'UNKNOWN({int(msg.state)})')
+            self._modes.append((_stamp_s(msg, log_time_ns), name))
+        elif topic == SIM_TOUCHDOWN_TOPIC and self._touchdown is None:
+            self._touchdown = {
+                'release_time_s': float(msg.release_time),
+                'touchdown_time_s': float(msg.touchdown_time),
+                'roll_rad': float(msg.roll),
+                'pitch_rad': float(msg.pitch),
+                'angular_velocity_rad_s': [msg.angular_velocity.x, msg.angular_velocity.y,
+                                           msg.angular_velocity.z],
+                'first_wheel': int(msg.first_wheel),
+                'first_wheel_name': str(msg.first_wheel_name),
+                'contact_time_s': [float(v) for v in msg.contact_time],
+                'contact_spread_s': float(msg.contact_spread),
+                'peak_accel_g': float(msg.peak_accel_g),
+                'max_penetration_m': float(msg.max_penetration),
+            }
+
+    def build(self) -> ThrowSeries:
+        """The series so far, each stream sorted by time."""
+        def table(rows: list[list[float]], width: int) -> np.ndarray:
+            arr = np.asarray(rows, dtype=float).reshape(-1, width)
+            return arr[np.argsort(arr[:, 0], kind='stable')] if len(arr) else arr
+
+        imu = table(self._imu, 11)
+        cmd = table(self._cmd, 6)
+        att = table(self._att, 9)
+        wheel = table(self._wheel, 5)
+        return ThrowSeries(
+            imu_t_s=imu[:, 0], imu_quat_xyzw=imu[:, 1:5], imu_gyro_rad_s=imu[:, 5:8],
+            imu_accel_m_s2=imu[:, 8:11],
+            cmd_t_s=cmd[:, 0], cmd_mode=cmd[:, 1].astype(int), cmd_setpoint=cmd[:, 2:6],
+            att_t_s=att[:, 0], att_commanded_torque_nm=att[:, 1:4],
+            att_wheel_torque_nm=att[:, 4:8], att_saturated=att[:, 8] > 0.5,
+            wheel_t_s=wheel[:, 0], wheel_velocity_rad_s=wheel[:, 1:5],
+            modes=sorted(self._modes, key=lambda m: m[0]),
+            touchdown=dict(self._touchdown) if self._touchdown else None,
+        )
+
+
+def series_from_messages(messages: Iterable[tuple[str, Any, int]]) -> ThrowSeries:
+    """A series from ``(topic, message, log_time_ns)`` tuples."""
+    builder = SeriesBuilder()
+    for topic, msg, t_ns in messages:
+        builder.add(topic, msg, t_ns)
+    return builder.build()
+
+
+def series_from_bag(reader: Any) -> ThrowSeries:
+    """A series from a :class:`agro_bringup.bag.BagReader` (what ``agro report`` uses).
+
+    :raises agro_bringup.bag.BagError: the bag has no ``/imu/data`` messages, or a message
+        cannot be decoded.
+    """
+    from .bag import BagError
+    available = reader.topics()
+    if IMU_TOPIC not in available:
+        raise BagError(f'{reader.path} has no {IMU_TOPIC} topic: no throw to analyse')
+    series = series_from_messages(
+        reader.decoded([t for t in SERIES_TOPICS if t in available]))
+    if len(series.imu_t_s) == 0:
+        raise BagError(f'{reader.path} has no {IMU_TOPIC} messages: no throw to analyse')
+    return series
+
+
+# --------------------------------------------------------------------------------------
+# Figures
+
+@dataclasses.dataclass(frozen=True)
+class Events:
+    """IMU sample indices of release and touchdown (None: not found)."""
+
+    release_index: Optional[int]
+    touchdown_index: Optional[int]
+
+
+def detect_events(series: ThrowSeries, *, release_threshold_g: float = 0.3,
+                  release_min_samples: int = 3,
+                  touchdown_threshold_g: float = 2.0) -> Events:
+    """Find release and touchdown in the IMU specific force (see the module docstring)."""
+    a_g = series.accel_g
+    low = a_g < release_threshold_g
+    n = max(int(release_min_samples), 1)
+    release = None
+    for i in range(len(low) - n + 1):
+        if low[i:i + n].all():
+            release = i
+            break
+    if release is None:
+        return Events(None, None)
+    above = np.nonzero(a_g[release:] > touchdown_threshold_g)[0]
+    touchdown = int(release + above[0]) if len(above) else None
+    return Events(release, touchdown)
+
+
+def release_time_s(series: ThrowSeries, **thresholds: Any) -> Optional[float]:
+    """The release time [s] from the IMU, or None (see :func:`detect_events`)."""
+    ev = detect_events(series, **thresholds)
+    return None if ev.release_index is None else float(series.imu_t_s[ev.release_index])
+
+
+def touchdown_time_s(series: ThrowSeries, **thresholds: Any) -> Optional[float]:
+    """The touchdown time [s] from the IMU, or None."""
+    ev = detect_events(series, **thresholds)
+    return None if ev.touchdown_index is None else float(series.imu_t_s[ev.touchdown_index])
+
+
+def _mode_entries(modes: list[tuple[float, str]]) -> list[tuple[float, str]]:
+    """Mode changes only: consecutive repeats of a state removed."""
+    out: list[tuple[float, str]] = []
+    for t, name in modes:
+        if not out or out[-1][1] != name:
+            out.append((t, name))
+    return out
+
+
+def _durations(t_s: np.ndarray) -> np.ndarray:
+    """Per-sample durations [s]: the gap to the next sample, the median gap for the last."""
+    if len(t_s) == 0:
+        return _empty()
+    if len(t_s) == 1:
+        return np.zeros(1)
+    gaps = np.diff(t_s)
+    return np.append(gaps, np.median(gaps))
+
+
+def compute_figures(series: ThrowSeries, *, release_threshold_g: float = 0.3,
+                    release_min_samples: int = 3, touchdown_threshold_g: float = 2.0,
+                    settle_tolerance_deg: float = 2.0, peak_window_s: float = 0.5,
+                    detection_tolerance_s: float = 0.1) -> dict[str, Any]:
+    """The throw's figures, keys :data:`FIGURE_KEYS` (floats, or None when not available).
+
+    :param release_threshold_g: free-fall threshold on |specific force| [g].
+    :param release_min_samples: samples that must stay below it.
+    :param touchdown_threshold_g: impact threshold on |specific force| [g].
+    :param settle_tolerance_deg: the |roll|, |pitch| band of ``settle_time_s`` [deg].
+    :param peak_window_s: ``peak_accel_g`` is the maximum over this long after touchdown [s].
+    :param detection_tolerance_s: a FREEFALL entry up to this long before the IMU release
+        still counts for ``detection_delay_s`` (the mode manager's own threshold may fire
+        a sample earlier) [s].
+
+    Other definitions: ``peak_wheel_torque_nm`` is the largest |torque setpoint| of any
+    torque-mode /wheels/command (else of /attitude/state wheel torques);
+    ``peak_wheel_speed_rad_s`` the largest measured |wheel speed|; ``torque_saturated_s``
+    the time the attitude controller reported saturation; ``mode_sequence`` the states
+    entered, in order, repeats collapsed.
+    """
+    figs: dict[str, Any] = {key: None for key in FIGURE_KEYS}
+    t = series.imu_t_s
+    ev = detect_events(series, release_threshold_g=release_threshold_g,
+                       release_min_samples=release_min_samples,
+                       touchdown_threshold_g=touchdown_threshold_g)
+    entries = _mode_entries(series.modes)
+    figs['mode_sequence'] = [name for _, name in entries]
+
+    if ev.release_index is not None:
+        i_rel = ev.release_index
+        t_rel = float(t[i_rel])
+        figs['release_time_s'] = t_rel
+        rp_deg = np.degrees(series.roll_pitch_rad)
+        end = ev.touchdown_index if ev.touchdown_index is not None else len(t)
+        if ev.touchdown_index is not None:
+            i_td = ev.touchdown_index
+            t_td = float(t[i_td])
+            i_before = max(i_td - 1, i_rel)
+            figs['touchdown_time_s'] = t_td
+            figs['fall_duration_s'] = t_td - t_rel
+            figs['roll_deg_at_touchdown'] = float(rp_deg[i_before, 0])
+            figs['pitch_deg_at_touchdown'] = float(rp_deg[i_before, 1])
+            figs['rate_rad_s_at_touchdown'] = float(
+                np.linalg.norm(series.imu_gyro_rad_s[i_before]))
+            window = (t >= t_td) & (t <= t_td + peak_window_s)
+            figs['peak_accel_g'] = float(series.accel_g[window].max())
+        flight = np.abs(rp_deg[i_rel:end]) <= settle_tolerance_deg
+        within = flight.all(axis=1)
+        if len(within) and within[-1]:
+            outside = np.nonzero(~within)[0]
+            k = i_rel + (int(outside[-1]) + 1 if len(outside) else 0)
+            figs['settle_time_s'] = float(t[k]) - t_rel
+        for t_mode, name in entries:
+            if name == 'FREEFALL' and t_mode >= t_rel - detection_tolerance_s:
+                figs['detection_delay_s'] = float(t_mode) - t_rel
+                break
+
+    td = series.touchdown
+    if td is not None:
+        name = td.get('first_wheel_name') or ''
+        if not name and 0 <= int(td.get('first_wheel', -1)) < len(WHEEL_NAMES):
+            name = WHEEL_NAMES[int(td['first_wheel'])]
+        figs['first_wheel'] = name or None
+        spread = td.get('contact_spread_s')
+        figs['wheel_contact_spread_s'] = (float(spread) if spread is not None
+                                          and math.isfinite(float(spread)) else None)
+
+    torque_cmds = series.cmd_setpoint[series.cmd_mode == WHEEL_MODE_TORQUE]
+    if torque_cmds.size:
+        figs['peak_wheel_torque_nm'] = float(np.abs(torque_cmds).max())
+    elif series.att_wheel_torque_nm.size:
+        figs['peak_wheel_torque_nm'] = float(np.abs(series.att_wheel_torque_nm).max())
+    speeds = np.abs(series.wheel_velocity_rad_s)
+    if speeds.size and np.isfinite(speeds).any():
+        figs['peak_wheel_speed_rad_s'] = float(np.nanmax(speeds))
+    if len(series.att_t_s):
+        figs['torque_saturated_s'] = float(
+            _durations(series.att_t_s)[series.att_saturated].sum())
+    return figs
+
+
+# --------------------------------------------------------------------------------------
+# Text
+
+def _format_value(value: Any) -> str:
+    if value is None:
+        return '-'
+    if isinstance(value, (list, tuple)):
+        return ' > '.join(str(v) for v in value) if value else '-'
+    if isinstance(value, float):
+        return f'{value:.3f}'
+    return str(value)
+
+
+def format_figures(figs: dict[str, Any]) -> str:
+    """The figures as an aligned two-column table (one line per figure, units shown)."""
+    rows = [(f'{label} [{unit}]' if unit else label, _format_value(figs.get(key)))
+            for key, (label, unit) in FIGURE_LABELS.items()]
+    width = max(len(r[0]) for r in rows)
+    return '\n'.join(f'{name:<{width}}  {value}' for name, value in rows)
+
+
+def format_comparison(on: dict[str, Any], off: dict[str, Any],
+                      labels: tuple[str, str] = ('controlled', 'uncontrolled')) -> str:
+    """Two runs' figures side by side (``agro throw --compare``)."""
+    rows = [(f'{label} [{unit}]' if unit else label, _format_value(on.get(key)),
+             _format_value(off.get(key))) for key, (label, unit) in FIGURE_LABELS.items()]
+    head = ('', labels[0], labels[1])
+    w0 = max(len(r[0]) for r in rows)
+    w1 = max(len(head[1]), *(len(r[1]) for r in rows))
+    lines = [f'{head[0]:<{w0}}  {head[1]:>{w1}}  {head[2]}']
+    lines += [f'{a:<{w0}}  {b:>{w1}}  {c}' for a, b, c in rows]
+    return '\n'.join(lines)

@@ -1,0 +1,153 @@
+"""Throw figures from synthetic throws with known release, touchdown and attitude."""
+from agro_bringup import metrics
+from agro_bringup.bag import BagError, BagReader, BagWriter
+import numpy as np
+import pytest
+from rclpy.serialization import serialize_message
+
+
+def _figures(throw):
+    return metrics.compute_figures(metrics.series_from_messages(throw.messages))
+
+
+def test_keys_are_exactly_the_documented_ones(synthetic_throw):
+    figs = _figures(synthetic_throw())
+    assert list(figs) == list(metrics.FIGURE_KEYS)
+    assert set(figs) == {
+        'release_time_s', 'touchdown_time_s', 'fall_duration_s', 'roll_deg_at_touchdown',
+        'pitch_deg_at_touchdown', 'rate_rad_s_at_touchdown', 'settle_time_s',
+        'peak_accel_g', 'first_wheel', 'wheel_contact_spread_s', 'peak_wheel_torque_nm',
+        'peak_wheel_speed_rad_s', 'torque_saturated_s', 'detection_delay_s',
+        'mode_sequence'}
+
+
+def test_release_touchdown_and_attitude_of_a_controlled_throw(synthetic_throw):
+    throw = synthetic_throw(controlled=True)
+    figs = _figures(throw)
+    assert figs['release_time_s'] == pytest.approx(throw.release_time_s, abs=1e-9)
+    assert figs['touchdown_time_s'] == pytest.approx(throw.touchdown_time_s, abs=1e-9)
+    assert figs['fall_duration_s'] == pytest.approx(
+        throw.touchdown_time_s - throw.release_time_s, abs=1e-9)
+    assert figs['roll_deg_at_touchdown'] == pytest.approx(throw.roll_deg_before_touchdown,
+                                                          abs=1e-6)
+    assert figs['pitch_deg_at_touchdown'] == pytest.approx(throw.pitch_deg_before_touchdown,
+                                                           abs=1e-6)
+    assert figs['rate_rad_s_at_touchdown'] == pytest.approx(
+        throw.rate_rad_s_before_touchdown, rel=1e-6)
+    assert throw.settle_time_s is not None
+    assert figs['settle_time_s'] == pytest.approx(throw.settle_time_s, abs=1e-9)
+    assert figs['peak_accel_g'] == pytest.approx(throw.peak_accel_g, rel=1e-6)
+    # the mode manager entered FREEFALL two IMU samples after release
+    assert figs['detection_delay_s'] == pytest.approx(2 * throw.imu_period_s, abs=1e-6)
+    assert figs['mode_sequence'] == ['GROUND', 'FREEFALL', 'LANDING', 'GROUND']
+    assert figs['peak_wheel_torque_nm'] == pytest.approx(throw.peak_wheel_torque_nm)
+    assert figs['peak_wheel_speed_rad_s'] == pytest.approx(throw.peak_wheel_speed_rad_s)
+    assert figs['torque_saturated_s'] == pytest.approx(
+        throw.saturated_samples * throw.imu_period_s, abs=1e-9)
+
+
+def test_uncontrolled_throw_never_settles(synthetic_throw):
+    figs = _figures(synthetic_throw(controlled=False))
+    assert figs['settle_time_s'] is None
+    assert abs(figs['roll_deg_at_touchdown']) > 20.0
+    assert figs['torque_saturated_s'] == 0.0
+
+
+def test_sim_only_figures_come_from_the_touchdown_event(synthetic_throw):
+    with_event = _figures(synthetic_throw(with_touchdown_event=True))
+    assert with_event['first_wheel'] == 'rear_left'
+    assert with_event['wheel_contact_spread_s'] == pytest.approx(0.006)
+    robot = _figures(synthetic_throw(with_touchdown_event=False))
+    assert robot['first_wheel'] is None
+    assert robot['wheel_contact_spread_s'] is None
+    # the IMU-only figures do not depend on the ground truth
+    for key in ('release_time_s', 'touchdown_time_s', 'roll_deg_at_touchdown'):
+        assert robot[key] == with_event[key]
+
+
+def test_imu_touchdown_is_within_one_sample_of_the_ground_truth(synthetic_throw):
+    throw = synthetic_throw()
+    series = metrics.series_from_messages(throw.messages)
+    figs = metrics.compute_figures(series)
+    truth = series.touchdown['touchdown_time_s']
+    assert 0.0 <= figs['touchdown_time_s'] - truth <= throw.imu_period_s
+
+
+def test_no_free_fall_gives_none_not_an_error(synthetic_throw):
+    throw = synthetic_throw()
+    resting = [m for m in throw.messages if m[0] != '/imu/data' or
+               m[1].linear_acceleration.z > 9.0]
+    figs = _figures(type(throw)(**{**throw.__dict__, 'messages': resting}))
+    assert figs['release_time_s'] is None and figs['touchdown_time_s'] is None
+    assert figs['roll_deg_at_touchdown'] is None and figs['settle_time_s'] is None
+    assert figs['mode_sequence'] == ['GROUND', 'FREEFALL', 'LANDING', 'GROUND']
+
+
+def test_empty_series_gives_all_none():
+    figs = metrics.compute_figures(metrics.ThrowSeries())
+    assert figs['mode_sequence'] == []
+    assert all(v is None for k, v in figs.items() if k != 'mode_sequence')
+
+
+def test_wheel_state_from_two_drivers_is_merged_by_joint_name(synthetic_throw):
+    series = metrics.series_from_messages(synthetic_throw().messages)
+    assert series.wheel_velocity_rad_s.shape[1] == 4
+    # after both drivers reported once every wheel has a value
+    assert not np.isnan(series.wheel_velocity_rad_s[-1]).any()
+    assert np.isnan(series.wheel_velocity_rad_s[0, 2:]).all()  # rear not yet reported
+
+
+def test_figures_from_a_bag_equal_the_live_figures(tmp_path, synthetic_throw):
+    """What `agro report BAG` computes equals what `agro throw` computed live."""
+    throw = synthetic_throw()
+    bag_dir = tmp_path / 'throw'
+    with BagWriter(bag_dir) as bag:
+        for topic, msg, t_ns in throw.messages:
+            if not bag.has_topic(topic):
+                bag.add_topic(topic, f'{type(msg).__module__.split(".")[0]}/msg/'
+                              f'{type(msg).__name__}')
+            bag.write(topic, serialize_message(msg), t_ns)
+    live = _figures(throw)
+    from_bag = metrics.compute_figures(metrics.series_from_bag(BagReader(bag_dir)))
+    assert from_bag == live
+
+
+def test_bag_without_imu_is_a_bag_error(tmp_path):
+    from std_msgs.msg import String
+    with BagWriter(tmp_path / 'b') as bag:
+        bag.add_topic('/chatter', 'std_msgs/msg/String')
+        bag.write('/chatter', serialize_message(String(data='x')), 1)
+    with pytest.raises(BagError, match='/imu/data'):
+        metrics.series_from_bag(BagReader(tmp_path / 'b'))
+
+
+def test_format_figures_and_comparison(synthetic_throw):
+    on = _figures(synthetic_throw(controlled=True))
+    off = _figures(synthetic_throw(controlled=False))
+    text = metrics.format_figures(on)
+    assert len(text.splitlines()) == len(metrics.FIGURE_KEYS)
+    assert 'roll at touchdown [deg]' in text and 'GROUND > FREEFALL' in text
+    table = metrics.format_comparison(on, off)
+    lines = table.splitlines()
+    assert 'controlled' in lines[0] and 'uncontrolled' in lines[0]
+    assert len(lines) == len(metrics.FIGURE_KEYS) + 1
+    settle = next(line for line in lines if line.startswith('settle time'))
+    assert settle.rstrip().endswith('-')  # uncontrolled never settles
+
+
+def test_topic_names_match_the_shared_interfaces():
+    from agro_control import interfaces
+    assert metrics.IMU_TOPIC == interfaces.IMU_TOPIC
+    assert metrics.MODE_TOPIC == interfaces.MODE_TOPIC
+    assert metrics.WHEEL_COMMAND_TOPIC == interfaces.WHEEL_COMMAND_TOPIC
+    assert metrics.WHEEL_STATE_TOPIC == interfaces.WHEEL_STATE_TOPIC
+    assert metrics.ATTITUDE_STATE_TOPIC == interfaces.ATTITUDE_STATE_TOPIC
+    assert metrics.SIM_TOUCHDOWN_TOPIC == interfaces.SIM_TOUCHDOWN_TOPIC
+
+
+def test_metrics_does_not_import_rclpy():
+    import subprocess
+    import sys
+    code = ('import sys, agro_bringup.metrics; '
+            'sys.exit(1 if "rclpy" in sys.modules else 0)')
+    assert subprocess.run([sys.executable, '-c', code]).returncode == 0

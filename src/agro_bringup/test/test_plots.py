@@ -1,0 +1,49 @@
+"""The throw plot is a real PNG with the four panels, for one run and for --compare."""
+from agro_bringup import metrics
+from agro_bringup.plots import plot_throw
+import matplotlib.image
+import pytest
+
+PNG_SIGNATURE = b'\x89PNG\r\n\x1a\n'
+
+
+def _check_png(path):
+    data = path.read_bytes()
+    assert data[:8] == PNG_SIGNATURE
+    assert len(data) > 10_000
+    image = matplotlib.image.imread(str(path))
+    assert image.ndim == 3 and image.shape[0] > 500 and image.shape[1] > 500
+    return image
+
+
+def test_single_run_png(tmp_path, synthetic_throw):
+    series = metrics.series_from_messages(synthetic_throw().messages)
+    out = plot_throw({'controlled': series}, tmp_path / 'plots' / 'throw.png')
+    assert out == str(tmp_path / 'plots' / 'throw.png')
+    _check_png(tmp_path / 'plots' / 'throw.png')
+
+
+def test_compare_png_differs_from_single(tmp_path, synthetic_throw):
+    on = metrics.series_from_messages(synthetic_throw(controlled=True).messages)
+    off = metrics.series_from_messages(synthetic_throw(controlled=False).messages)
+    plot_throw({'controlled': on}, tmp_path / 'one.png')
+    plot_throw({'controlled': on, 'uncontrolled': off}, tmp_path / 'two.png',
+               title='compare')
+    one = _check_png(tmp_path / 'one.png')
+    two = _check_png(tmp_path / 'two.png')
+    assert one.shape == two.shape and (one != two).any()
+
+
+def test_imu_only_bag_still_plots(tmp_path, synthetic_throw):
+    """A robot bag may hold only the IMU: the torque panels say 'no data'."""
+    throw = synthetic_throw(with_touchdown_event=False)
+    imu_only = [m for m in throw.messages if m[0] == '/imu/data']
+    series = metrics.series_from_messages(imu_only)
+    _check_png(tmp_path / plot_throw({'robot': series}, tmp_path / 'imu.png'))
+
+
+def test_no_runs_or_no_imu_is_a_value_error(tmp_path):
+    with pytest.raises(ValueError):
+        plot_throw({}, tmp_path / 'x.png')
+    with pytest.raises(ValueError, match='no IMU'):
+        plot_throw({'empty': metrics.ThrowSeries()}, tmp_path / 'x.png')
