@@ -1,0 +1,89 @@
+"""A UM7-like IMU on the base (no ROS imports): white noise, constant bias and latency
+on the true specific force, body rate and orientation.
+
+Default noise levels follow the public UM7 ROS driver's covariance settings (accel
+4e-3 g, gyro 0.06 deg/s; hardware.md); orientation noise is small because the UM7's EKF
+smooths it. All are parameters of the sim node.
+"""
+from __future__ import annotations
+
+import collections
+import dataclasses
+import math
+from typing import Deque, Optional
+
+import numpy as np
+
+from agro_control.robot_model import STANDARD_GRAVITY_M_S2
+from agro_control.rotations import quat_multiply
+
+
+@dataclasses.dataclass(frozen=True)
+class ImuNoise:
+    """IMU error model (standard deviations of white noise, constant biases, latency)."""
+
+    enabled: bool = True
+    accel_stddev_m_s2: float = 4e-3 * STANDARD_GRAVITY_M_S2
+    gyro_stddev_rad_s: float = math.radians(0.06)
+    orientation_stddev_rad: float = math.radians(0.05)
+    accel_bias_m_s2: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    gyro_bias_rad_s: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    latency_s: float = 0.0
+
+    def __post_init__(self) -> None:
+        for name in ('accel_stddev_m_s2', 'gyro_stddev_rad_s', 'orientation_stddev_rad',
+                     'latency_s'):
+            if getattr(self, name) < 0:
+                raise ValueError(f'IMU {name} must be >= 0')
+
+
+@dataclasses.dataclass
+class ImuSample:
+    """One IMU reading: specific force [m/s^2], body rate [rad/s] (base_link), orientation
+    [x, y, z, w] (base_link to world), all shape (N, ...)."""
+
+    linear_acceleration: np.ndarray
+    angular_velocity: np.ndarray
+    orientation: np.ndarray
+
+
+class ImuModel:
+    """Delays and corrupts the true IMU quantities recorded every physics step.
+
+    :param noise: the error model.
+    :param physics_dt_s: the physics step, the resolution of the latency.
+    :param seed: random seed (the same seed gives the same noise).
+    """
+
+    def __init__(self, noise: ImuNoise, physics_dt_s: float, seed: int = 0) -> None:
+        self.noise = noise
+        self.delay_steps = int(round(noise.latency_s / physics_dt_s))
+        self._line: Deque[tuple[np.ndarray, np.ndarray, np.ndarray]] = collections.deque(
+            maxlen=self.delay_steps + 1)
+        self._rng = np.random.default_rng(seed)
+        self.gyro_bias_rad_s = np.asarray(noise.gyro_bias_rad_s, dtype=float)
+
+    def record(self, specific_force_b: np.ndarray, rate_b: np.ndarray, q: np.ndarray) -> None:
+        """Record the truth of one physics step."""
+        self._line.append((specific_force_b, rate_b, q))
+
+    def zero_gyros(self, true_rate_b: Optional[np.ndarray] = None) -> None:
+        """Like the UM7's ZERO_GYROS at rest: removes the gyro bias."""
+        self.gyro_bias_rad_s = np.zeros(3)
+
+    def read(self) -> ImuSample:
+        """The reading the sensor reports now (truth from ``latency_s`` ago, corrupted)."""
+        if not self._line:
+            raise RuntimeError('no IMU truth recorded yet')
+        f, w, q = self._line[0]
+        nz = self.noise
+        if not nz.enabled:
+            return ImuSample(f.copy(), w.copy(), q.copy())
+        rng = self._rng
+        f = f + np.asarray(nz.accel_bias_m_s2) + rng.normal(0.0, nz.accel_stddev_m_s2, f.shape)
+        w = w + self.gyro_bias_rad_s + rng.normal(0.0, nz.gyro_stddev_rad_s, w.shape)
+        half = 0.5 * rng.normal(0.0, nz.orientation_stddev_rad, q.shape[:-1] + (3,))
+        dq = np.concatenate([half, np.ones(q.shape[:-1] + (1,))], axis=-1)
+        dq /= np.linalg.norm(dq, axis=-1, keepdims=True)
+        q = quat_multiply(q, dq)
+        return ImuSample(f, w, q)
