@@ -1,0 +1,140 @@
+"""The recorder node in-process: what it records, with which QoS and which clock."""
+from agro_bringup.bag import BagReader
+from agro_bringup.recorder_node import DEFAULT_TOPICS, Recorder
+from agro_control.interfaces import COMMAND_QOS, LATCHED_QOS, SENSOR_QOS
+from agro_msgs.msg import Mode, WheelCommand
+from builtin_interfaces.msg import Time
+import pytest
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import Imu
+from std_msgs.msg import String
+
+
+@pytest.fixture
+def graph(ros_context):
+    """(executor, probe node, make_recorder) in one private context."""
+    ex = SingleThreadedExecutor(context=ros_context)
+    nodes = []
+    probe = Node('recorder_probe', context=ros_context)
+    nodes.append(probe)
+    ex.add_node(probe)
+
+    def make_recorder(**params):
+        rec = Recorder(context=ros_context, parameter_overrides=[
+            Parameter(k, value=v) for k, v in params.items()])
+        nodes.append(rec)
+        ex.add_node(rec)
+        return rec
+
+    try:
+        yield ex, probe, make_recorder
+    finally:
+        for node in nodes:
+            node.destroy_node()
+        ex.shutdown()
+
+
+def _imu(i):
+    m = Imu()
+    m.header.stamp.sec = i
+    m.header.frame_id = 'imu_link'
+    m.linear_acceleration.z = float(i)
+    return m
+
+
+def test_records_default_topics_with_their_qos(tmp_path, graph, spin_until):
+    ex, probe, make_recorder = graph
+    # a latched /mode published before the recorder exists is still recorded
+    mode_pub = probe.create_publisher(Mode, '/mode', LATCHED_QOS)
+    mode = Mode(state=Mode.GROUND, armed=True, reason='startup')
+    mode_pub.publish(mode)
+    imu_pub = probe.create_publisher(Imu, '/imu/data', SENSOR_QOS)
+    cmd_pub = probe.create_publisher(WheelCommand, '/wheels/command', COMMAND_QOS)
+    rec = make_recorder(output=str(tmp_path / 'bag'), flush_period_s=0.1)
+    assert spin_until(ex, lambda: imu_pub.get_subscription_count() > 0
+                      and cmd_pub.get_subscription_count() > 0, 10.0)
+    sent_imu, sent_cmd = [], []
+    for i in range(30):
+        sent_imu.append(_imu(i))
+        imu_pub.publish(sent_imu[-1])
+        sent_cmd.append(WheelCommand(mode=WheelCommand.MODE_TORQUE,
+                                     setpoint=[float(i), 0.0, -1.0, 2.0]))
+        cmd_pub.publish(sent_cmd[-1])
+        ex.spin_once(timeout_sec=0.005)
+    spin_until(ex, lambda: rec.message_count >= 61, 10.0)
+    rec.close()
+    reader = BagReader(tmp_path / 'bag')
+    assert reader.topics() == {'/mode': 'agro_msgs/msg/Mode',
+                               '/imu/data': 'sensor_msgs/msg/Imu',
+                               '/wheels/command': 'agro_msgs/msg/WheelCommand'}
+    got = {}
+    for topic, msg, _ in reader.decoded():
+        got.setdefault(topic, []).append(msg)
+    assert got['/mode'] == [mode]
+    assert got['/wheels/command'] == sent_cmd  # reliable: all, in order
+    # best effort: in order, and on localhost practically nothing lost
+    imu = got['/imu/data']
+    assert len(imu) >= 27 and all(m in sent_imu for m in imu)
+    assert [m.header.stamp.sec for m in imu] == sorted(m.header.stamp.sec for m in imu)
+    info = reader.topic_info()
+    assert info['/mode'].offered_qos_profiles[0]['durability'] == 'transient_local'
+    assert info['/imu/data'].offered_qos_profiles[0]['reliability'] == 'best_effort'
+    assert info['/wheels/command'].offered_qos_profiles[0]['reliability'] == 'reliable'
+    assert not reader.truncated
+
+
+def test_extra_topic_is_typed_by_discovery(tmp_path, graph, spin_until):
+    ex, probe, make_recorder = graph
+    pub = probe.create_publisher(String, '/extra/chatter',
+                                 QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE))
+    rec = make_recorder(output=str(tmp_path / 'bag'), topics=['/extra/chatter', '/imu/data'])
+    assert spin_until(ex, lambda: pub.get_subscription_count() > 0, 10.0)
+    for i in range(5):
+        pub.publish(String(data=f'hello {i}'))
+    assert spin_until(ex, lambda: rec.message_count >= 5, 10.0)
+    rec.close()
+    reader = BagReader(tmp_path / 'bag')
+    assert reader.topics() == {'/extra/chatter': 'std_msgs/msg/String'}
+    assert [m.data for _, m, _ in reader.decoded()] == [f'hello {i}' for i in range(5)]
+    qos = reader.topic_info()['/extra/chatter'].offered_qos_profiles
+    assert qos and qos[0]['reliability'] == 'reliable'
+
+
+def test_log_time_is_the_node_clock_under_sim_time(tmp_path, graph, spin_until):
+    ex, probe, make_recorder = graph
+    clock_pub = probe.create_publisher(Clock, '/clock', 10)
+    imu_pub = probe.create_publisher(Imu, '/imu/data', SENSOR_QOS)
+    rec = make_recorder(output=str(tmp_path / 'bag'), use_sim_time=True)
+    sim_s = 1234
+
+    def clock_seen():
+        clock_pub.publish(Clock(clock=Time(sec=sim_s, nanosec=500_000_000)))
+        return rec.get_clock().now().nanoseconds == sim_s * 10**9 + 500_000_000
+    assert spin_until(ex, clock_seen, 10.0)
+    assert spin_until(ex, lambda: imu_pub.get_subscription_count() > 0, 10.0)
+    for i in range(3):
+        imu_pub.publish(_imu(i))
+    assert spin_until(ex, lambda: rec.message_count >= 3, 10.0)
+    rec.close()
+    times = [t for _, _, _, t in BagReader(tmp_path / 'bag').messages()]
+    assert times == [sim_s * 10**9 + 500_000_000] * 3
+
+
+def test_parameters_and_defaults(tmp_path, graph, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    _, _, make_recorder = graph
+    rec = make_recorder()
+    assert list(rec.get_parameter('topics').value) == list(DEFAULT_TOPICS)
+    assert '/clock' not in DEFAULT_TOPICS and '/imu/data' in DEFAULT_TOPICS
+    assert rec.get_parameter('flush_period_s').value == 0.5
+    output = rec.get_parameter('output').value
+    assert output.startswith('agro_') and rec.bag_path == str(tmp_path / output)
+    for name in ('output', 'topics', 'flush_period_s'):
+        assert rec.describe_parameter(name).description
+    rec.close()
+    rec.close()  # idempotent
+    assert (tmp_path / output / 'metadata.yaml').is_file()
