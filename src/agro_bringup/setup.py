@@ -29,9 +29,10 @@ setup(
     license='Apache-2.0',
     entry_points={
         'console_scripts': [
-            'agro = agro_bringup.cli:main',
+            'agro = agro_bringup.cli:entry',
             'recorder = agro_bringup.recorder_node:main',
-            'graph = agro_bringup.graph_main:main',
+            'throw = agro_bringup.cli:throw_entry',
+            'report = agro_bringup.cli:report_entry',
         ],
     },
 )

@@ -1,0 +1,271 @@
+"""The ``agro`` command line: ``throw``, ``report`` and ``graph``.
+
+Every failure a user can cause (bad arguments, an unreadable bag, a scenario that does not
+exist) ends in one line on stderr and a non-zero exit, never a traceback.
+"""
+from __future__ import annotations
+
+import argparse
+import datetime
+import json
+import math
+import os
+import sys
+from typing import Any, Optional, Sequence
+
+EXIT_USAGE = 2
+EXIT_FAILED = 1
+
+
+class CliError(Exception):
+    """A one-line error for the user."""
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message: str) -> None:  # one line, exit 2 (argparse's usage code)
+        raise CliError(f'{self.prog}: {message} (see --help)')
+
+
+def _finite(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"'{text}' is not a number") from None
+    if not math.isfinite(value):
+        raise argparse.ArgumentTypeError(f"'{text}' is not a finite number")
+    return value
+
+
+def _non_negative(text: str) -> float:
+    value = _finite(text)
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"'{text}' must not be negative")
+    return value
+
+
+def _json_ready(figs: dict[str, Any]) -> dict[str, Any]:
+    def clean(v: Any) -> Any:
+        if isinstance(v, float) and not math.isfinite(v):
+            return None
+        return v
+    return {k: clean(v) for k, v in figs.items()}
+
+
+# ----------------------------------------------------------------------------- throw
+def throw_parser() -> argparse.ArgumentParser:
+    p = _Parser(prog='agro throw', description=(
+        'Run a simulated throw headless on sim time (sim + mode manager + attitude '
+        'controller in one process) and print its figures. With no arguments: the '
+        "paper's ledge scenario, controller on and off compared, with a bag and a plot in "
+        'a results folder.'))
+    p.add_argument('--scenario', default=None,
+                   help='drop, ledge, drive-off, flat-drop, ground or bumps (default ledge)')
+    p.add_argument('--from-driving', action='store_true',
+                   help='start with the steering at 0 instead of the freefall configuration')
+    p.add_argument('--height', type=_non_negative, metavar='M',
+                   help='height of the lowest point above the floor at release [m]')
+    p.add_argument('--roll', type=_finite, metavar='DEG', help='roll at release [deg]')
+    p.add_argument('--pitch', type=_finite, metavar='DEG', help='pitch at release [deg]')
+    p.add_argument('--roll-rate', type=_finite, metavar='DEG_S', help='roll rate [deg/s]')
+    p.add_argument('--pitch-rate', type=_finite, metavar='DEG_S', help='pitch rate [deg/s]')
+    p.add_argument('--forward-speed', type=_finite, metavar='M_S',
+                   help='forward speed and operator /cmd_vel [m/s]')
+    p.add_argument('--controller', choices=('on', 'off'), default='on',
+                   help='attitude controller on or off (default on)')
+    p.add_argument('--compare', action='store_true',
+                   help='run controller on and off from the same start, side by side')
+    p.add_argument('--bag', metavar='DIR', help='record a rosbag2 bag (with --compare: '
+                   'DIR/on and DIR/off)')
+    p.add_argument('--plot', metavar='FILE', help='write a PNG plot')
+    p.add_argument('--json', action='store_true', help='print the figures as JSON')
+    p.add_argument('--no-noise', action='store_true', help='switch the IMU noise off')
+    p.add_argument('--seed', type=int, default=0, help='IMU noise seed (default 0)')
+    p.add_argument('--results', metavar='DIR', default='results',
+                   help='where the no-argument run writes its folder (default results/)')
+    return p
+
+
+def cmd_throw(argv: Sequence[str]) -> int:
+    args = throw_parser().parse_args(list(argv))
+    default_run = len(argv) == 0
+    from agro_bringup.throw import ThrowOptions, run_throw, stderr_progress
+    from agro_sim.scenarios import scenario_names
+
+    scenario = args.scenario or 'ledge'
+    if scenario not in scenario_names():
+        raise CliError(f"agro throw: unknown scenario '{scenario}' "
+                       f"(choose from {', '.join(scenario_names())})")
+    compare = args.compare or default_run
+    bag, plot = args.bag, args.plot
+    folder = None
+    if default_run:
+        stamp = datetime.datetime.now(datetime.timezone.utc).strftime('%Y%m%dT%H%M%SZ')
+        folder = os.path.abspath(os.path.join(args.results, f'throw_{scenario}_{stamp}'))
+        os.makedirs(folder, exist_ok=True)
+        bag = os.path.join(folder, 'bag')
+        plot = os.path.join(folder, 'throw.png')
+    for path in (bag,):
+        if path and os.path.exists(path) and os.listdir(path):
+            raise CliError(f"agro throw: '{path}' exists and is not empty; choose another --bag")
+    base = ThrowOptions(scenario=scenario, from_driving=args.from_driving,
+                        height_m=args.height, roll_deg=args.roll, pitch_deg=args.pitch,
+                        roll_rate_deg_s=args.roll_rate, pitch_rate_deg_s=args.pitch_rate,
+                        forward_speed_m_s=args.forward_speed,
+                        controller=args.controller == 'on', imu_noise=not args.no_noise,
+                        seed=args.seed)
+    try:
+        base.scenario_data()
+    except ValueError as exc:
+        raise CliError(f'agro throw: {exc}') from None
+    import dataclasses
+    runs = {}
+    if compare:
+        for label, on in (('on', True), ('off', False)):
+            opts = dataclasses.replace(base, controller=on)
+            runs[label] = run_throw(opts, bag=os.path.join(bag, label) if bag else None,
+                                    progress=stderr_progress(f'controller {label}'))
+    else:
+        label = 'on' if base.controller else 'off'
+        runs[label] = run_throw(base, bag=bag, progress=stderr_progress(f'controller {label}'))
+    sc = next(iter(runs.values())).scenario
+    if plot:
+        from agro_bringup.plots import plot_throw
+        names = {'on': 'controlled', 'off': 'uncontrolled'}
+        plot_throw({names[k]: r.series for k, r in runs.items()}, plot,
+                   title=f'AGRO {sc.name}: {sc.description}')
+    if args.json:
+        if compare:
+            print(json.dumps({k: _json_ready(r.figures) for k, r in runs.items()}, indent=2))
+        else:
+            print(json.dumps(_json_ready(next(iter(runs.values())).figures), indent=2))
+    else:
+        from agro_bringup.metrics import format_comparison, format_figures
+        print(f'AGRO throw: {sc.name} ({sc.description})')
+        if compare:
+            print(format_comparison(runs['on'].figures, runs['off'].figures))
+        else:
+            print(format_figures(next(iter(runs.values())).figures))
+        for label, r in runs.items():
+            print(f'controller {label}: {r.sim_time_s:.2f} s simulated in '
+                  f'{r.wall_time_s:.1f} s wall')
+    if folder:
+        print(f'results: {folder}')
+    if bag:
+        for label, r in runs.items():
+            print(f'bag ({label}): {r.bag}')
+    if plot:
+        print(f'plot: {os.path.abspath(plot)}')
+    return 0
+
+
+# ----------------------------------------------------------------------------- report
+def report_parser() -> argparse.ArgumentParser:
+    p = _Parser(prog='agro report', description=(
+        'Figures of a throw from a rosbag2 bag (ours or one from ros2 bag record on the '
+        'robot): release and touchdown are found from /imu/data alone.'))
+    p.add_argument('bag', help='bag directory, or an .mcap / .db3 file')
+    p.add_argument('--plot', metavar='FILE', help='write a PNG plot')
+    p.add_argument('--json', action='store_true', help='print the figures as JSON')
+    return p
+
+
+def cmd_report(argv: Sequence[str]) -> int:
+    args = report_parser().parse_args(list(argv))
+    from agro_bringup.bag import BagError, BagReader
+    from agro_bringup.metrics import compute_figures, format_figures, series_from_bag
+    try:
+        series = series_from_bag(BagReader(args.bag))
+    except BagError as exc:
+        raise CliError(f"agro report: cannot read '{args.bag}': {exc}") from None
+    figures = compute_figures(series)
+    if args.plot:
+        from agro_bringup.plots import plot_throw
+        plot_throw({os.path.basename(os.path.normpath(args.bag)): series}, args.plot)
+    if args.json:
+        print(json.dumps(_json_ready(figures), indent=2))
+    else:
+        print(f'AGRO report: {args.bag}')
+        print(format_figures(figures))
+        if args.plot:
+            print(f'plot: {os.path.abspath(args.plot)}')
+    return 0
+
+
+# ----------------------------------------------------------------------------- graph
+def graph_parser() -> argparse.ArgumentParser:
+    from agro_bringup.graph import ALL_NODES, GRAPHS
+    p = _Parser(prog='agro graph', description=(
+        'Run AGRO nodes in one process on one executor until Ctrl-C (no launch needed).'))
+    p.add_argument('graph', nargs='?', default='sim', help=f"{' or '.join(GRAPHS)} "
+                   "(default sim), or a comma-separated list of nodes: "
+                   f"{', '.join(ALL_NODES)}")
+    p.add_argument('-p', '--param', action='append', default=[], metavar='NODE:NAME=VALUE',
+                   help='set a parameter, e.g. -p sim:scenario=ledge')
+    p.add_argument('--executor', choices=('single', 'events'), default='single')
+    return p
+
+
+def cmd_graph(argv: Sequence[str]) -> int:
+    args = graph_parser().parse_args(list(argv))
+    from agro_bringup.graph import GRAPHS, GraphRunner, parse_assignments
+    names = list(s.name for s in GRAPHS[args.graph]) if args.graph in GRAPHS else \
+        [n.strip() for n in args.graph.split(',') if n.strip()]
+    try:
+        overrides = parse_assignments(args.param)
+    except ValueError as exc:
+        raise CliError(f'agro graph: {exc}') from None
+    try:
+        runner = GraphRunner(names, use_sim_time='sim' in names, overrides=overrides,
+                             executor=args.executor)
+    except ValueError as exc:
+        raise CliError(f'agro graph: {exc}') from None
+    print(f"agro graph: running {', '.join(names)} (Ctrl-C to stop)", file=sys.stderr)
+    try:
+        runner.spin_until(lambda: False, timeout_s=float('inf'))
+    except KeyboardInterrupt:
+        pass
+    finally:
+        runner.close()
+    return 0
+
+
+COMMANDS = {'throw': cmd_throw, 'report': cmd_report, 'graph': cmd_graph}
+
+
+def main(argv: Optional[Sequence[str]] = None) -> int:
+    """``agro <command> [args]``; returns the exit code."""
+    argv = list(sys.argv[1:] if argv is None else argv)
+    if not argv or argv[0] in ('-h', '--help'):
+        print('usage: agro {throw,report,graph} [args] (agro <command> --help)')
+        return 0 if argv else EXIT_USAGE
+    command, rest = argv[0], argv[1:]
+    if command not in COMMANDS:
+        print(f"agro: unknown command '{command}' (throw, report, graph)", file=sys.stderr)
+        return EXIT_USAGE
+    try:
+        return COMMANDS[command](rest)
+    except CliError as exc:
+        print(str(exc), file=sys.stderr)
+        return EXIT_USAGE if 'see --help' in str(exc) else EXIT_FAILED
+    except KeyboardInterrupt:
+        print('agro: interrupted', file=sys.stderr)
+        return 130
+
+
+def entry() -> None:
+    """Console-script entry point ``agro``."""
+    sys.exit(main())
+
+
+def throw_entry() -> None:
+    """Console-script entry point ``throw`` (= agro throw)."""
+    sys.exit(main(['throw', *sys.argv[1:]]))
+
+
+def report_entry() -> None:
+    """Console-script entry point ``report`` (= agro report)."""
+    sys.exit(main(['report', *sys.argv[1:]]))
+
+
+if __name__ == '__main__':
+    entry()

@@ -1,0 +1,185 @@
+"""One simulated throw through the whole ROS graph (sim + mode manager + attitude
+controller on sim time, in one process), recorded in memory and optionally as a bag.
+"""
+from __future__ import annotations
+
+import dataclasses
+import sys
+import time
+from typing import Any, Callable, Optional
+
+from geometry_msgs.msg import Twist
+from rclpy.node import Node
+from sensor_msgs.msg import Imu, JointState
+
+from agro_bringup.graph import GraphRunner
+from agro_bringup.metrics import SeriesBuilder, ThrowSeries, compute_figures
+from agro_control import interfaces as io
+from agro_msgs.msg import AttitudeControllerState, Mode, Touchdown, WheelCommand
+from agro_sim.scenarios import Scenario, get_scenario, with_overrides
+
+MODE_NAMES = {Mode.GROUND: 'GROUND', Mode.FREEFALL: 'FREEFALL', Mode.LANDING: 'LANDING',
+              Mode.FAULT: 'FAULT'}
+
+
+@dataclasses.dataclass(frozen=True)
+class ThrowOptions:
+    """What to throw and how (None keeps the scenario's value)."""
+
+    scenario: str = 'ledge'
+    from_driving: bool = False
+    height_m: Optional[float] = None
+    roll_deg: Optional[float] = None
+    pitch_deg: Optional[float] = None
+    roll_rate_deg_s: Optional[float] = None
+    pitch_rate_deg_s: Optional[float] = None
+    forward_speed_m_s: Optional[float] = None
+    controller: bool = True
+    imu_noise: bool = True
+    seed: int = 0
+    after_touchdown_s: float = 1.5       # keep simulating this long after the first contact
+    max_sim_time_s: float = 10.0
+
+    def scenario_data(self) -> Scenario:
+        """The scenario with these overrides applied (raises ValueError for a bad name)."""
+        return with_overrides(get_scenario(self.scenario), from_driving=self.from_driving,
+                              height_m=self.height_m, roll_deg=self.roll_deg,
+                              pitch_deg=self.pitch_deg, roll_rate_deg_s=self.roll_rate_deg_s,
+                              pitch_rate_deg_s=self.pitch_rate_deg_s,
+                              forward_speed_m_s=self.forward_speed_m_s)
+
+    def sim_overrides(self) -> dict[str, Any]:
+        """Parameters of the sim node for this throw."""
+        out: dict[str, Any] = {'scenario': self.scenario, 'from_driving': self.from_driving,
+                               'imu.noise': self.imu_noise, 'seed': self.seed}
+        for name in ('height_m', 'roll_deg', 'pitch_deg', 'roll_rate_deg_s',
+                     'pitch_rate_deg_s', 'forward_speed_m_s'):
+            value = getattr(self, name)
+            if value is not None:
+                out[name] = float(value)
+        return out
+
+
+class Operator:
+    """An operator holding a constant forward speed on /cmd_vel (20 Hz on sim time)."""
+
+    def __init__(self, node: Node, speed_m_s: float, rate_hz: float = 20.0) -> None:
+        self.speed_m_s = speed_m_s
+        self.pub = node.create_publisher(Twist, io.CMD_VEL_TOPIC, io.COMMAND_QOS)
+        node.create_timer(1.0 / rate_hz, self._tick)
+
+    def _tick(self) -> None:
+        msg = Twist()
+        msg.linear.x = float(self.speed_m_s)
+        self.pub.publish(msg)
+
+
+class Collector:
+    """Everything the figures and plots need, straight from the topics into a series."""
+
+    TOPICS = {io.IMU_TOPIC: (Imu, io.SENSOR_QOS),
+              io.WHEEL_COMMAND_TOPIC: (WheelCommand, io.COMMAND_QOS),
+              io.ATTITUDE_STATE_TOPIC: (AttitudeControllerState, io.COMMAND_QOS),
+              io.WHEEL_STATE_TOPIC: (JointState, io.SENSOR_QOS),
+              io.MODE_TOPIC: (Mode, io.LATCHED_QOS),
+              io.SIM_TOUCHDOWN_TOPIC: (Touchdown, io.EVENT_QOS)}
+
+    def __init__(self, node: Node) -> None:
+        self.node = node
+        self.builder = SeriesBuilder()
+        self.modes: list[tuple[float, str]] = []
+        self.touchdown: Optional[Touchdown] = None
+        self.first_contact_s: Optional[float] = None
+        self.sim_time_s = 0.0
+        for topic, (msg_type, qos) in self.TOPICS.items():
+            node.create_subscription(msg_type, topic, self._handler(topic), qos)
+
+    def _handler(self, topic: str) -> Callable[[Any], None]:
+        def on_message(msg: Any) -> None:
+            now_ns = self.node.get_clock().now().nanoseconds
+            self.builder.add(topic, msg, now_ns)
+            if topic == io.MODE_TOPIC:
+                self.modes.append((now_ns * 1e-9, MODE_NAMES.get(msg.state, str(msg.state))))
+            elif topic == io.SIM_TOUCHDOWN_TOPIC:
+                self.touchdown = msg
+            elif topic == io.IMU_TOPIC:
+                self.sim_time_s = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
+        return on_message
+
+    @property
+    def mode(self) -> str:
+        """The latest mode seen."""
+        return self.modes[-1][1] if self.modes else 'unknown'
+
+    def series(self) -> ThrowSeries:
+        """The run so far as a series."""
+        return self.builder.build()
+
+
+@dataclasses.dataclass
+class ThrowResult:
+    """A finished throw: its figures, its series and where its bag is (if recorded)."""
+
+    figures: dict[str, Any]
+    series: ThrowSeries
+    scenario: Scenario
+    bag: Optional[str]
+    wall_time_s: float
+    sim_time_s: float
+
+
+def run_throw(opts: ThrowOptions, *, bag: Optional[str] = None,
+              progress: Optional[Callable[[str], None]] = None) -> ThrowResult:
+    """Run one throw headless on sim time, as fast as the graph goes.
+
+    :param bag: record a rosbag2 bag into this directory.
+    :param progress: called now and then with a one-line status.
+    """
+    scenario = opts.scenario_data()
+    overrides: dict[str, dict[str, Any]] = {
+        'sim': opts.sim_overrides(),
+        'mode_manager': {'armed_on_start': True},
+        'attitude_controller': {'enabled': opts.controller},
+    }
+    names = ['sim', 'mode_manager', 'attitude_controller']
+    if bag:
+        names.append('recorder')
+        overrides['recorder'] = {'output': bag}
+    started = time.monotonic()
+    with GraphRunner(names, use_sim_time=True, overrides=overrides) as runner:
+        probe = runner.create_node('throw_probe', use_sim_time=True)
+        collector = Collector(probe)
+        if scenario.operator_speed_m_s:
+            Operator(probe, scenario.operator_speed_m_s)
+        last_report = [0.0]
+
+        def done() -> bool:
+            td = runner.nodes['sim'].sim.touchdown()  # type: ignore[attr-defined]
+            t = collector.sim_time_s
+            if t >= opts.max_sim_time_s:
+                return True
+            return td is not None and t >= td.touchdown_time_s + opts.after_touchdown_s \
+                and collector.touchdown is not None
+
+        def tick() -> None:
+            now = time.monotonic()
+            if progress and now - last_report[0] > 0.5:
+                last_report[0] = now
+                progress(f'sim time {collector.sim_time_s:5.2f} s, mode {collector.mode}')
+
+        finished = runner.spin_until(done, timeout_s=300.0, tick=tick)
+        if not finished:
+            raise RuntimeError('the throw did not finish within 300 s of wall time')
+        sim_time = collector.sim_time_s
+    series = collector.series()
+    figures = compute_figures(series)
+    return ThrowResult(figures=figures, series=series, scenario=scenario, bag=bag,
+                       wall_time_s=time.monotonic() - started, sim_time_s=sim_time)
+
+
+def stderr_progress(label: str) -> Callable[[str], None]:
+    """A progress printer for long runs (one line each, on stderr)."""
+    def show(text: str) -> None:
+        print(f'[agro throw {label}] {text}', file=sys.stderr, flush=True)
+    return show
+
