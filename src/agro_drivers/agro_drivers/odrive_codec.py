@@ -15,7 +15,6 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from typing import Optional
 
 LINE_END = '\n'                    # not '\r\n': an empty line is "unknown command"
 MAX_LINE_LEN = 256                 # ascii_protocol.cpp
@@ -179,12 +178,3 @@ class LineBuffer:
             self.overflows += 1
             self._buf.clear()
         return lines
-
-    def pop_line(self) -> Optional[str]:
-        """One complete line already buffered, or None (use after :meth:`feed`)."""
-        i = self._buf.find(b'\n')
-        if i < 0:
-            return None
-        raw = bytes(self._buf[:i]).rstrip(b'\r')
-        del self._buf[:i + 1]
-        return raw.decode('ascii', errors='replace')

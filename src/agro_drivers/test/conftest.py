@@ -192,8 +192,8 @@ class RosHarness:
 
 
 @pytest.fixture
-def ros():
-    """An in-process ROS graph (see RosHarness)."""
+def ros(pty_factory):
+    """An in-process ROS graph (see RosHarness); torn down before the emulated devices."""
     harness = RosHarness()
     yield harness
     harness.shutdown()
@@ -305,3 +305,71 @@ def um7_device(pty_factory):
     emu = Um7Emulator()
     dev = pty_factory('ttyUM7', handler=emu.on_bytes, tick=emu.on_tick, tick_period_s=0.01)
     return emu, dev
+
+
+# --- ODrive 0.5.x ASCII device side ------------------------------------------------------------
+class OdriveEmulator:
+    """An ODrive answering ``f``/``r``, recording every line; ``w`` answers only on error."""
+
+    ERROR_PATHS = ('error', 'motor.error', 'encoder.error', 'controller.error')
+
+    def __init__(self) -> None:
+        self.raw = bytearray()
+        self.lines: list[str] = []
+        self.props: dict[str, str] = {}
+        self.errors = {f'axis{a}.{p}': 0 for a in (0, 1) for p in self.ERROR_PATHS}
+        self.pos_turns = [0.0, 0.0]
+        self.vel_turns_s = [0.0, 0.0]
+        self.answer = True
+        self._buf = b''
+        self._lock = threading.Lock()
+
+    def on_bytes(self, dev: PtyDevice, data: bytes) -> None:
+        self.raw += data
+        self._buf += data
+        while b'\n' in self._buf:
+            line, self._buf = self._buf.split(b'\n', 1)
+            text = line.decode('ascii')
+            with self._lock:
+                self.lines.append(text)
+            reply = self.handle(text)
+            if reply is not None and self.answer:
+                dev.write(reply.encode('ascii') + b'\r\n')
+
+    def handle(self, text: str) -> Optional[str]:
+        parts = text.split()
+        if not parts:
+            return 'unknown command'
+        cmd = parts[0]
+        if cmd == 'f':
+            a = int(parts[1])
+            return f'{self.pos_turns[a]:f} {self.vel_turns_s[a]:f}'
+        if cmd == 'r':
+            if parts[1] in self.errors:
+                return str(self.errors[parts[1]])[:9]
+            return self.props.get(parts[1], 'invalid property')
+        if cmd == 'w':
+            self.props[parts[1]] = parts[2]
+            return None
+        if cmd == 'sc':
+            for k in self.errors:
+                self.errors[k] = 0
+            return None
+        if cmd in ('c', 'v', 'u'):
+            return None
+        return 'unknown command'
+
+    def sent(self, prefix: str) -> list[str]:
+        """Recorded lines starting with ``prefix``."""
+        with self._lock:
+            return [ln for ln in self.lines if ln.startswith(prefix)]
+
+
+@pytest.fixture
+def odrive_factory(pty_factory):
+    """Make (emulator, PtyDevice) ODrive boards."""
+    def make(name: str = 'ttyODrive'):
+        emu = OdriveEmulator()
+        dev = pty_factory(name, handler=emu.on_bytes)
+        return emu, dev
+    return make

@@ -1,0 +1,196 @@
+"""um7_driver against an emulated UM7 on a pty: configuration, values end to end, services,
+bad data, a silent sensor and an unplugged cable."""
+from __future__ import annotations
+
+import math
+
+from agro_control.interfaces import (DIAGNOSTICS_TOPIC, IMU_RESET_EKF_SERVICE, IMU_RPY_TOPIC,
+                                     IMU_TEMPERATURE_TOPIC, IMU_TOPIC, IMU_ZERO_GYROS_SERVICE,
+                                     COMMAND_QOS, SENSOR_QOS)
+from diagnostic_msgs.msg import DiagnosticArray
+from geometry_msgs.msg import Vector3Stamped
+import pytest
+from rclpy.parameter import Parameter
+from sensor_msgs.msg import Imu, Temperature
+from std_srvs.srv import Trigger
+
+from agro_drivers import um7_codec as codec
+from agro_drivers.um7_node import Um7Driver
+
+G = 9.80665
+
+
+def make_driver(ros, port, **params):
+    base = {'port': str(port), 'rate_hz': 100.0, 'euler_rate_hz': 100.0,
+            'temperature_rate_hz': 10.0, 'diagnostics_period_s': 0.1,
+            'command_timeout_s': 0.1, 'accel_check_duration_s': 0.2}
+    base.update(params)
+    overrides = [Parameter(k, value=v) for k, v in base.items()]
+    return ros.add(Um7Driver(context=ros.context, parameter_overrides=overrides))
+
+
+def diag_values(msgs):
+    """key -> value of the last um7 diagnostics status."""
+    st = msgs[-1].status[0]
+    return st, {kv.key: kv.value for kv in st.values}
+
+
+def _um7_quat(roll_deg, pitch_deg, yaw_deg):
+    return codec.quat_from_rpy(*(math.radians(a) for a in (roll_deg, pitch_deg, yaw_deg)))
+
+
+def test_configures_sensor_and_publishes_ros_conventions(ros, um7_device):
+    emu, dev = um7_device
+    emu.gyro_deg_s = (10.0, 20.0, 30.0)          # FRD deg/s
+    emu.accel = (0.1, 0.0, -1.0)                 # g; at rest z down reads -1 g
+    emu.quat = _um7_quat(0.0, 10.0, 0.0)         # nose up 10 deg (aerospace)
+    emu.euler_deg = (5.0, 10.0, 90.0)
+    imu = ros.collect(Imu, IMU_TOPIC, SENSOR_QOS)
+    rpy = ros.collect(Vector3Stamped, IMU_RPY_TOPIC, SENSOR_QOS)
+    temp = ros.collect(Temperature, IMU_TEMPERATURE_TOPIC, SENSOR_QOS)
+    node = make_driver(ros, dev.path, linear_acceleration_stddev=0.05,
+                       angular_velocity_stddev=0.002, orientation_stddev=0.03)
+    assert ros.spin_until(lambda: len(imu) >= 5 and rpy and temp)
+
+    # configuration reached the sensor: rates, zero gyros, firmware query
+    assert emu.writes[codec.CREG_COM_RATES4] == 100
+    assert emu.writes[codec.CREG_COM_RATES5] == (100 << 24) | (100 << 16)
+    assert emu.writes[codec.CREG_COM_RATES2] >> 24 == 10
+    assert emu.writes[codec.CREG_COM_RATES6] == 4 << 16
+    assert codec.CMD_ZERO_GYROS in emu.commands and codec.CMD_GET_FW_REVISION in emu.commands
+    assert node.device.firmware == 'U71C'
+
+    m = imu[-1]
+    assert m.header.frame_id == 'imu_link'
+    now_ns = node.get_clock().now().nanoseconds
+    stamp_ns = m.header.stamp.sec * 10 ** 9 + m.header.stamp.nanosec
+    assert 0 <= now_ns - stamp_ns < 2 * 10 ** 9
+    av = m.angular_velocity
+    assert (av.x, av.y, av.z) == pytest.approx(tuple(math.radians(v) for v in (10, -20, -30)),
+                                               rel=1e-6)
+    la = m.linear_acceleration
+    assert (la.x, la.y, la.z) == pytest.approx((0.1 * G, 0.0, G), rel=1e-6)
+    q = (m.orientation.w, m.orientation.x, m.orientation.y, m.orientation.z)
+    roll, pitch, yaw = codec.rpy_from_quat(q)
+    assert pitch == pytest.approx(math.radians(-10.0), abs=1e-4)
+    assert roll == pytest.approx(0.0, abs=1e-4) and yaw == pytest.approx(0.0, abs=1e-4)
+    assert list(m.linear_acceleration_covariance) == pytest.approx(
+        [0.05 ** 2, 0, 0, 0, 0.05 ** 2, 0, 0, 0, 0.05 ** 2])
+    assert list(m.angular_velocity_covariance)[::4] == pytest.approx([0.002 ** 2] * 3)
+    assert list(m.orientation_covariance)[::4] == pytest.approx([0.03 ** 2] * 3)
+
+    v = rpy[-1].vector
+    assert (v.x, v.y, v.z) == pytest.approx(
+        tuple(math.radians(a) for a in (5.0, -10.0, -90.0)), abs=2e-4)
+    assert temp[-1].temperature == pytest.approx(31.5)
+    assert node.accel_check_result in ('pending', 'ok')
+
+
+def test_services_zero_gyros_and_reset_ekf(ros, um7_device):
+    emu, dev = um7_device
+    imu = ros.collect(Imu, IMU_TOPIC, SENSOR_QOS)
+    make_driver(ros, dev.path, zero_gyros_on_start=False)
+    assert ros.spin_until(lambda: len(imu) > 0)
+    assert codec.CMD_ZERO_GYROS not in emu.commands
+    results = {}
+    for name in (IMU_ZERO_GYROS_SERVICE, IMU_RESET_EKF_SERVICE):
+        client = ros.probe.create_client(Trigger, name)
+        assert ros.spin_until(client.service_is_ready)
+        fut = client.call_async(Trigger.Request())
+        assert ros.spin_until(fut.done)
+        results[name] = fut.result()
+    assert all(r.success for r in results.values())
+    assert emu.commands.count(codec.CMD_ZERO_GYROS) == 1
+    assert emu.commands.count(codec.CMD_RESET_EKF) == 1
+    emu.answer = False                           # the sensor stops answering commands
+    client = ros.probe.create_client(Trigger, IMU_RESET_EKF_SERVICE)
+    fut = client.call_async(Trigger.Request())
+    assert ros.spin_until(fut.done, 10.0)
+    assert not fut.result().success and 'no answer' in fut.result().message
+
+
+def test_wrong_accel_unit_is_detected(ros, um7_device):
+    emu, dev = um7_device                        # the emulator reports g
+    imu = ros.collect(Imu, IMU_TOPIC, SENSOR_QOS)
+    node = make_driver(ros, dev.path, accel_unit='m/s2')
+    assert ros.spin_until(lambda: node.accel_check_result != 'pending')
+    assert node.accel_check_result.startswith('|a|')
+    assert imu[-1].linear_acceleration.z == pytest.approx(1.0)
+
+
+def test_accel_unit_parameter_checked(ros, um7_device):
+    _, dev = um7_device
+    with pytest.raises(ValueError, match='accel_unit'):
+        Um7Driver(context=ros.context,
+                  parameter_overrides=[Parameter('port', value=str(dev.path)),
+                                       Parameter('accel_unit', value='ft/s2')])
+
+
+def test_garbage_and_corrupt_packets_are_counted_and_survived(ros, um7_device):
+    emu, dev = um7_device
+    imu = ros.collect(Imu, IMU_TOPIC, SENSOR_QOS)
+    diags = ros.collect(DiagnosticArray, DIAGNOSTICS_TOPIC, COMMAND_QOS)
+    node = make_driver(ros, dev.path)
+    assert ros.spin_until(lambda: len(imu) > 3)
+    good = emu.packets()
+    corrupt = bytearray(good)
+    corrupt[20] ^= 0x10                          # a flipped bit inside the first packet
+    for _ in range(20):
+        dev.write(b'\x00snp\xff garbage ' + bytes(corrupt) + b'sn')
+    n = len(imu)
+    emu.gyro_deg_s = (0.0, 0.0, 57.29577951308232)
+    assert ros.spin_until(lambda: len(imu) > n + 10
+                          and imu[-1].angular_velocity.z == pytest.approx(-1.0))
+    assert ros.spin_until(lambda: diags and int(diag_values(diags)[1]['bad_checksums']) >= 20)
+    _, values = diag_values(diags)
+    assert int(values['resyncs']) >= 20
+    assert int(values['bytes_discarded']) > 0
+    assert node.device.parser.stats.bad_checksums >= 20
+
+
+def test_silent_sensor_is_reported_and_reconfigured(ros, um7_device):
+    emu, dev = um7_device
+    imu = ros.collect(Imu, IMU_TOPIC, SENSOR_QOS)
+    diags = ros.collect(DiagnosticArray, DIAGNOSTICS_TOPIC, COMMAND_QOS)
+    make_driver(ros, dev.path, silence_timeout_s=0.3)
+    assert ros.spin_until(lambda: len(imu) > 3)
+    emu.stream = False
+    writes_before = len(emu.write_log)
+    assert ros.spin_until(lambda: diags and diag_values(diags)[0].message == 'no IMU data')
+    assert diag_values(diags)[0].level == b'\x01'
+    assert ros.spin_until(lambda: len(emu.write_log) > writes_before)   # configured again
+    emu.stream = True
+    n = len(imu)
+    assert ros.spin_until(lambda: len(imu) > n + 3)
+    assert ros.spin_until(lambda: diag_values(diags)[0].message == 'streaming')
+
+
+def test_unplugged_sensor_recovers_without_restart(ros, um7_device):
+    emu, dev = um7_device
+    imu = ros.collect(Imu, IMU_TOPIC, SENSOR_QOS)
+    diags = ros.collect(DiagnosticArray, DIAGNOSTICS_TOPIC, COMMAND_QOS)
+    node = make_driver(ros, dev.path)
+    assert ros.spin_until(lambda: len(imu) > 3)
+    dev.unplug()
+    assert ros.spin_until(lambda: not node.link.is_open)
+    assert ros.spin_until(lambda: diags and diag_values(diags)[1]['port_open'] == 'False')
+    assert diag_values(diags)[0].level == b'\x02'
+    ros.spin_for(0.5)                            # several reopen attempts on a dead path
+    assert node.link.losses == 1
+    emu.writes.clear()                           # a freshly powered sensor: no rates set
+    dev.replug()
+    n = len(imu)
+    assert ros.spin_until(lambda: len(imu) > n + 5, 10.0)
+    assert emu.writes[codec.CREG_COM_RATES4] == 100
+    assert node.link.generation == 2
+    assert ros.spin_until(lambda: diag_values(diags)[1]['port_open'] == 'True')
+
+
+def test_shutdown_joins_worker(ros, um7_device):
+    _, dev = um7_device
+    imu = ros.collect(Imu, IMU_TOPIC, SENSOR_QOS)
+    node = make_driver(ros, dev.path)
+    assert ros.spin_until(lambda: len(imu) > 0)
+    ros.remove(node)
+    assert not node._thread.is_alive()
+    assert not node.link.is_open
