@@ -229,7 +229,8 @@ class TorqueAllocator:
         return AllocationResult(
             wheel_torque_nm=tau, achieved_torque_nm=achieved,
             unsaturated_nm=unsaturated,
-            lower_nm=np.array(lower), upper_nm=np.array(upper), saturated=saturated, iterations=iterations)
+            lower_nm=np.array(lower), upper_nm=np.array(upper), saturated=saturated,
+            iterations=iterations)
 
 
 def clip_allocation(params: RobotParams, torque_nm: Sequence[float],

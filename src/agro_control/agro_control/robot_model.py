@@ -53,7 +53,8 @@ class RobotParams:
         for name in positive:
             value = getattr(self, name)
             if not (isinstance(value, (int, float)) and np.isfinite(value) and value > 0):
-                raise ValueError(f'robot parameter {name} must be a positive number, got {value!r}')
+                raise ValueError(
+                    f'robot parameter {name} must be a positive number, got {value!r}')
         if self.base_mass_kg <= 0:
             raise ValueError('robot parameters: four wheel modules weigh more than the robot '
                              f'({4 * self.wheel_module_mass_kg} kg >= {self.total_mass_kg} kg)')
