@@ -57,6 +57,7 @@ def test_records_default_topics_with_their_qos(tmp_path, graph, spin_until):
     rec = make_recorder(output=str(tmp_path / 'bag'), flush_period_s=0.1)
     assert spin_until(ex, lambda: imu_pub.get_subscription_count() > 0
                       and cmd_pub.get_subscription_count() > 0, 10.0)
+    spin_until(ex, lambda: False, 0.3)  # let the reader side match the writers too
     sent_imu, sent_cmd = [], []
     for i in range(30):
         sent_imu.append(_imu(i))
@@ -93,6 +94,7 @@ def test_extra_topic_is_typed_by_discovery(tmp_path, graph, spin_until):
                                  QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE))
     rec = make_recorder(output=str(tmp_path / 'bag'), topics=['/extra/chatter', '/imu/data'])
     assert spin_until(ex, lambda: pub.get_subscription_count() > 0, 10.0)
+    spin_until(ex, lambda: False, 0.3)
     for i in range(5):
         pub.publish(String(data=f'hello {i}'))
     assert spin_until(ex, lambda: rec.message_count >= 5, 10.0)

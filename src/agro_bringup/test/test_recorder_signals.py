@@ -47,6 +47,11 @@ def _publish_numbered(ex, pub, proc, duration_s):
         assert proc.poll() is None, proc.communicate()[0].decode()
         assert time.monotonic() < deadline, 'the recorder never subscribed'
         ex.spin_once(timeout_sec=0.02)
+    # matching is seen on the writer side first; give the reader side time to match too
+    # (data from a writer the reader has not matched yet is dropped by DDS)
+    settle = time.monotonic() + 0.5
+    while time.monotonic() < settle:
+        ex.spin_once(timeout_sec=0.02)
     sent = []
     t0 = time.monotonic()
     i = 0
