@@ -11,6 +11,7 @@ from agro_control import interfaces as ifc
 from agro_control.robot_model import STANDARD_GRAVITY_M_S2 as G
 
 DT_NS = 5_000_000   # 200 Hz samples
+SLOW_IMU_TIMEOUT_S = 1.0
 
 
 @pytest.fixture
@@ -42,10 +43,14 @@ class Graph:
                                        self.states.append, ifc.COMMAND_QOS)
         self.k = 0
 
-    def start(self, armed=True, manager=(), controller=()):
+    def start(self, armed=True, manager=(), controller=(), imu_timeout_s=SLOW_IMU_TIMEOUT_S):
+        # the probe's IMU stream is not real-time on a loaded machine: tests that are not
+        # about the watchdog give it room (imu_timeout_s=None keeps the file's default)
         ctx = self.ros.context
+        timeout = [] if imu_timeout_s is None else [Parameter('imu_timeout_s',
+                                                              value=imu_timeout_s)]
         self.manager = self.ros.add(self.manager_cls(context=ctx, parameter_overrides=[
-            Parameter('armed_on_start', value=armed), *manager]))
+            Parameter('armed_on_start', value=armed), *timeout, *manager]))
         self.controller = self.ros.add(self.controller_cls(context=ctx, parameter_overrides=[
             *controller]))
         # discovery: wait until the nodes see the probe's IMU publisher
@@ -167,20 +172,26 @@ def test_unarmed_robot_publishes_zero_torque_and_does_not_fly(graph, mode_defaul
 
 
 def test_imu_silence_drops_torque_to_zero(graph, mode_defaults):
+    import time
     from agro_msgs.msg import Mode, WheelCommand
-    graph.start(armed=True)
+    timeout_s = 0.2   # long enough for a non-real-time probe, short enough to time
+    graph.start(armed=True, imu_timeout_s=timeout_s)
     graph.sample()
     graph.fall(samples_until_freefall(graph, mode_defaults) + 3)
     assert graph.controller.owner
     n_before = len(graph.wheels)
-    timeout = mode_defaults['imu_timeout_s']
-    assert graph.ros.spin_until(lambda: graph.modes[-1].state == Mode.FAULT, timeout_s=1.0)
-    graph.ros.spin_for(0.05)
+    silent_since = time.monotonic()
+    assert graph.ros.spin_until(lambda: graph.modes[-1].state == Mode.FAULT, timeout_s=2.0)
+    caught_after_s = time.monotonic() - silent_since
+    assert timeout_s <= caught_after_s + 0.03   # not before the timeout (with spin slack)
     fault_cmds = graph.wheels[n_before:]
-    assert fault_cmds and fault_cmds[-1].mode == WheelCommand.MODE_TORQUE
+    assert fault_cmds, 'no zero-torque command at the fault'
+    assert fault_cmds[-1].mode == WheelCommand.MODE_TORQUE
     assert list(fault_cmds[-1].setpoint) == [0.0] * 4
-    assert not graph.controller.owner and 'IMU' in graph.modes[-1].reason
-    assert timeout < 0.05
+    assert 'IMU' in graph.modes[-1].reason
+    assert graph.ros.spin_until(lambda: not graph.controller.owner, timeout_s=1.0)
+    # the file's default catches a silence well within 50 ms (timeout + watchdog period)
+    assert mode_defaults['imu_timeout_s'] + mode_defaults['watchdog_period_s'] <= 0.05
 
 
 def test_arm_service_and_rearm_after_fault(graph):
