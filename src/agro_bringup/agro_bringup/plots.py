@@ -83,8 +83,10 @@ def plot_throw(runs: dict[str, ThrowSeries], path: str | os.PathLike[str], *,
         tw, torques = _wheel_torques(s)
         for i, wheel in enumerate(WHEEL_NAMES):
             if len(tw):
+                # decreasing widths keep wheels with equal torques (diagonal pairs) visible
                 ax_wheel.step(tw - t0, torques[:, i], style, where='post',
-                              color=SIGNAL_COLOURS[i], label=wheel + suffix)
+                              color=SIGNAL_COLOURS[i], linewidth=2.4 - 0.5 * i,
+                              label=wheel + suffix)
         if ev.touchdown_index is not None:
             t_td = float(t[ev.touchdown_index])
             for ax in axes:
