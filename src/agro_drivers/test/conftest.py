@@ -373,3 +373,37 @@ def odrive_factory(pty_factory):
         dev = pty_factory(name, handler=emu.on_bytes)
         return emu, dev
     return make
+
+
+# --- SBUS source (independent of agro_drivers.sbus_codec) ----------------------------------
+def sbus_frame(channels, flags: int = 0) -> bytes:
+    """25 bytes: 0x0F, 16 x 11 bits LSB first, flags, 0x00 (hardware.md 4)."""
+    bits = 0
+    for k, v in enumerate(channels):
+        bits |= (int(v) & 0x7FF) << (11 * k)
+    return b'\x0f' + bits.to_bytes(22, 'little') + bytes((flags, 0))
+
+
+class SbusSource:
+    """A receiver sending a frame every tick with the current channels and flags."""
+
+    CENTER = 992
+
+    def __init__(self) -> None:
+        self.channels = [self.CENTER] * 16
+        self.flags = 0
+        self.send = True
+        self.sent = 0
+
+    def on_tick(self, dev: PtyDevice) -> None:
+        if self.send:
+            dev.write(sbus_frame(self.channels, self.flags))
+            self.sent += 1
+
+
+@pytest.fixture
+def sbus_device(pty_factory):
+    """(source, PtyDevice) of an SBUS receiver at 100 frames/s."""
+    src = SbusSource()
+    dev = pty_factory('ttySBUS', tick=src.on_tick, tick_period_s=0.01)
+    return src, dev

@@ -1,0 +1,151 @@
+"""rc_bridge against an SBUS source on a pty and a fake arm service."""
+from __future__ import annotations
+
+from agro_control.interfaces import ARM_SERVICE, CMD_VEL_TOPIC, COMMAND_QOS
+from geometry_msgs.msg import Twist
+import pytest
+from rclpy.parameter import Parameter
+from std_srvs.srv import SetBool
+
+from agro_drivers.rc_node import RcBridge
+
+LOW, HIGH = 172, 1811                            # FrSky -100 % / +100 %
+ARM_CH = 4
+
+
+class ArmService:
+    """Plays the mode manager's /arm service."""
+
+    def __init__(self, ros, accept=True):
+        self.requests: list[bool] = []
+        self.accept = accept
+        self.srv = ros.probe.create_service(SetBool, ARM_SERVICE, self.handle)
+
+    def handle(self, req, res):
+        self.requests.append(req.data)
+        res.success = self.accept
+        res.message = 'ok' if self.accept else 'refused'
+        return res
+
+
+def make_bridge(ros, port, **params):
+    base = {'port': str(port), 'timeout_s': 0.1, 'check_period_s': 0.01,
+            'diagnostics_period_s': 0.1}
+    base.update(params)
+    return ros.add(RcBridge(context=ros.context, parameter_overrides=[
+        Parameter(k, value=v) for k, v in base.items()]))
+
+
+def test_sticks_to_twist_with_scales_and_deadband(ros, sbus_device):
+    src, dev = sbus_device
+    src.channels[ARM_CH] = LOW
+    twists = ros.collect(Twist, CMD_VEL_TOPIC, COMMAND_QOS)
+    node = make_bridge(ros, dev.path, scales=[3.0, -1.5, -2.0], deadband=0.05)
+    src.channels[1] = HIGH                       # linear.x full forward
+    src.channels[0] = 992 + 30                   # linear.y inside the 5 % deadband
+    src.channels[3] = LOW                        # angular.z full left... stick left
+    assert ros.spin_until(lambda: twists and twists[-1].linear.x == pytest.approx(3.0))
+    t = twists[-1]
+    assert t.linear.y == 0.0
+    assert t.angular.z == pytest.approx(2.0)     # -2.0 * (-1): stick left turns left (+z)
+    src.channels[1] = int(991.5 + 0.525 * 819.5)  # half stick after the deadband
+    assert ros.spin_until(lambda: twists[-1].linear.x == pytest.approx(1.5, abs=0.01))
+    assert ros.spin_until(lambda: node.parser.stats.frames > 5)
+
+
+def test_arm_switch_edges_call_the_arm_service(ros, sbus_device):
+    src, dev = sbus_device
+    arm = ArmService(ros)
+    src.channels[ARM_CH] = HIGH                  # on at start: must not arm
+    make_bridge(ros, dev.path)
+    ros.spin_for(0.3)
+    assert arm.requests == []
+    src.channels[ARM_CH] = LOW
+    ros.spin_for(0.1)
+    assert arm.requests == [False]               # on -> off: disarm
+    src.channels[ARM_CH] = HIGH
+    assert ros.spin_until(lambda: arm.requests == [False, True])
+    src.channels[ARM_CH] = LOW
+    assert ros.spin_until(lambda: arm.requests == [False, True, False])
+
+
+@pytest.mark.parametrize('flag', [0x08, 0x04], ids=['failsafe', 'frame_lost'])
+def test_failsafe_and_lost_frames_zero_twist_and_disarm(ros, sbus_device, flag):
+    src, dev = sbus_device
+    arm = ArmService(ros)
+    src.channels[ARM_CH] = LOW
+    twists = ros.collect(Twist, CMD_VEL_TOPIC, COMMAND_QOS)
+    make_bridge(ros, dev.path)
+    ros.spin_for(0.1)
+    src.channels[ARM_CH] = HIGH
+    src.channels[1] = HIGH
+    assert ros.spin_until(lambda: arm.requests == [True] and twists[-1].linear.x > 1.0)
+    src.flags = flag                             # sticks still say "full forward"
+    assert ros.spin_until(lambda: arm.requests == [True, False])
+    assert ros.spin_until(lambda: twists[-1].linear.x == 0.0)
+    n = len(twists)
+    ros.spin_for(0.1)
+    assert all(t.linear.x == 0.0 for t in twists[n:])
+    src.flags = 0                                # link back, switch still on: no re-arm
+    assert ros.spin_until(lambda: twists[-1].linear.x > 1.0)
+    ros.spin_for(0.1)
+    assert arm.requests == [True, False]
+    src.channels[ARM_CH] = LOW                   # on -> off: a (harmless) disarm
+    assert ros.spin_until(lambda: arm.requests == [True, False, False])
+    src.channels[ARM_CH] = HIGH                  # toggled: arms again
+    assert ros.spin_until(lambda: arm.requests == [True, False, False, True])
+
+
+def test_silent_receiver_times_out_then_recovers_from_unplug(ros, sbus_device):
+    src, dev = sbus_device
+    arm = ArmService(ros)
+    src.channels[ARM_CH] = LOW
+    twists = ros.collect(Twist, CMD_VEL_TOPIC, COMMAND_QOS)
+    node = make_bridge(ros, dev.path)
+    ros.spin_for(0.1)
+    src.channels[ARM_CH] = HIGH
+    src.channels[1] = HIGH
+    assert ros.spin_until(lambda: arm.requests == [True])
+    src.send = False                             # receiver stops sending
+    assert ros.spin_until(lambda: arm.requests == [True, False])
+    assert twists[-1].linear.x == 0.0
+    src.send = True
+    assert ros.spin_until(lambda: twists[-1].linear.x > 1.0)
+    dev.unplug()                                 # cable pulled
+    assert ros.spin_until(lambda: not node.link.is_open)
+    dev.replug()
+    n = len(twists)
+    assert ros.spin_until(lambda: len(twists) > n + 5 and twists[-1].linear.x > 1.0, 10.0)
+    assert node.link.losses == 1
+
+
+def test_garbage_on_the_line_is_survived(ros, sbus_device):
+    src, dev = sbus_device
+    twists = ros.collect(Twist, CMD_VEL_TOPIC, COMMAND_QOS)
+    src.channels[ARM_CH] = LOW
+    node = make_bridge(ros, dev.path)
+    assert ros.spin_until(lambda: len(twists) > 3)
+    for _ in range(10):
+        dev.write(b'\x0f\x00\x01\x02 noise \xff' * 3)
+    src.channels[1] = HIGH
+    assert ros.spin_until(lambda: twists[-1].linear.x > 1.0)
+    st = node.parser.stats
+    assert st.resyncs >= 1 and st.bytes_discarded > 0
+
+
+def test_disarm_retried_until_the_service_accepts(ros, sbus_device):
+    src, dev = sbus_device
+    arm = ArmService(ros, accept=False)
+    src.channels[ARM_CH] = LOW
+    make_bridge(ros, dev.path)
+    ros.spin_for(0.1)
+    src.channels[ARM_CH] = HIGH
+    assert ros.spin_until(lambda: arm.requests == [True])
+    ros.spin_for(0.1)
+    assert arm.requests == [True]                # a refused arm is not retried
+    src.flags = 0x08
+    assert ros.spin_until(lambda: arm.requests.count(False) >= 3)   # refused disarm: retried
+    arm.accept = True
+    n = len(arm.requests)
+    ros.spin_for(0.2)
+    assert len(arm.requests) <= n + 1            # accepted: no more retries
