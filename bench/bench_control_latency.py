@@ -53,6 +53,9 @@ def make_nodes(path: str, context, names: Optional[list[str]] = None) -> list:
             Parameter('armed_on_start', value=True)]))
     if names is None or 'attitude_controller' in names:
         nodes.append(AttitudeController(context=context))
+    from rclpy.logging import LoggingSeverity
+    for n in nodes:   # the end of each run is an IMU silence: keep the table readable
+        n.get_logger().set_level(LoggingSeverity.ERROR)
     return nodes
 
 
@@ -88,7 +91,8 @@ def child_main(path: str, names: list[str], executor_kind: str) -> None:
     for n in nodes:
         ex.add_node(n)
     try:
-        ex.spin()
+        while ctx.ok():   # (EventsExecutor.spin() delivered nothing in a child process)
+            ex.spin_once(timeout_sec=0.1)
     except Exception:  # noqa: BLE001 - terminated by the parent
         pass
     finally:
