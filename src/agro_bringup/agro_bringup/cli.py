@@ -87,7 +87,9 @@ def throw_parser() -> argparse.ArgumentParser:
 
 def cmd_throw(argv: Sequence[str]) -> int:
     args = throw_parser().parse_args(list(argv))
-    default_run = len(argv) == 0
+    # the no-argument run (only --results may be given): compared, with bag and plot
+    default_run = all(a == '--results' or a.startswith('--results=') or
+                      (i > 0 and argv[i - 1] == '--results') for i, a in enumerate(argv))
     from agro_bringup.throw import ThrowOptions, run_throw, stderr_progress
     from agro_sim.scenarios import scenario_names
 

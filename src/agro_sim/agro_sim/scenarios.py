@@ -32,9 +32,9 @@ class Scenario:
     rate_rad_s: tuple[float, float, float] = (0.0, 0.0, 0.0)   # body rates at release
     velocity_m_s: tuple[float, float, float] = (0.0, 0.0, 0.0)  # world CoM velocity
     steering_rad: tuple[float, float, float, float] = FREEFALL_STEERING_RAD
-    wheel_speed_rad_s: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 0.0)  # added to
-    # the driving speed: airborne robots release with their wheels spinning at
-    # operator_speed_m_s / wheel radius, as they were when the robot drove off
+    wheel_speed_rad_s: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 0.0)  # at release
+    # (0 for the paper's cases: with the steering at 45 deg, far from the driving angle,
+    # the ground drive holds the wheels still, so the operator's speed does not spin them)
     hold_time_s: float = 0.5
     on_ground: bool = False                        # start at rest on the ground instead
     start_x_m: float = 0.0                         # world x of the base at the start
@@ -75,10 +75,13 @@ SCENARIOS: dict[str, Scenario] = {
     'ground': Scenario(
         name='ground', description='at rest on a flat floor', on_ground=True, hold_time_s=0.0,
         steering_rad=DRIVING_STEERING_RAD),
+    # 5 cm humps 0.5 m long (a speed-bump profile). Shorter 5 cm bumps taken at 2.5 m/s
+    # throw the robot into real hops of 30-50 ms, which no accelerometer test can tell from
+    # the first 50 ms of a fall.
     'bumps': Scenario(
-        name='bumps', description='on a floor with 5 cm bumps every 1.5 m from x = 1 m',
+        name='bumps', description='on a floor with 5 cm x 0.5 m bumps every 1.5 m from x = 1 m',
         on_ground=True, hold_time_s=0.0, steering_rad=DRIVING_STEERING_RAD,
-        bumps=tuple((1.0 + 1.5 * i, 0.4, 0.05) for i in range(12))),
+        bumps=tuple((1.0 + 1.5 * i, 0.5, 0.05) for i in range(12))),
 }
 
 
@@ -106,7 +109,7 @@ def with_overrides(sc: Scenario, *, from_driving: bool = False,
 
     ``from_driving`` starts with the steering at 0 (the driving configuration) instead of
     the freefall one. ``forward_speed_m_s`` sets the release velocity and the operator's
-    /cmd_vel (airborne robots release with their wheels spinning at that driving speed).
+    /cmd_vel.
     """
     changes: dict = {}
     if from_driving:

@@ -132,8 +132,7 @@ class Simulation:
         st.x_c[:, 0] = base_x
         st.x_c[:, 2] = ground + height - lowest
         rate = np.array([s.rate_rad_s for s in sc], dtype=float)
-        speed = np.array([s.wheel_speed_rad_s for s in sc], dtype=float) + np.array(
-            [[0.0 if s.on_ground else s.operator_speed_m_s / dyn.r_wheel_m] * 4 for s in sc])
+        speed = np.array([s.wheel_speed_rad_s for s in sc], dtype=float)
         if any(s.on_ground for s in sc):
             # rolling on the ground: wheel speeds match the CoM speed
             v_fwd = np.array([s.velocity_m_s[0] for s in sc]) / dyn.r_wheel_m

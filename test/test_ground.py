@@ -1,0 +1,69 @@
+"""Whole-graph ground behaviour: driving over bumps and stopping hard never looks like a
+fall; an unarmed robot does not move."""
+import time
+
+import numpy as np
+import pytest
+from geometry_msgs.msg import Twist
+from nav_msgs.msg import Odometry
+
+from agro_bringup.graph import GraphRunner
+from agro_control import interfaces as io
+from agro_msgs.msg import Mode
+
+
+def drive(names_overrides, schedule, duration_s, timeout_s=240.0):
+    """Run the sim graph with an operator following ``schedule(t) -> vx``; returns the
+    modes seen and the odometry positions."""
+    overrides = {'sim': {'imu.noise': True}, 'mode_manager': {'armed_on_start': True}}
+    for k, v in names_overrides.items():
+        overrides.setdefault(k, {}).update(v)
+    modes, odom = [], []
+    with GraphRunner(['sim', 'mode_manager', 'attitude_controller'], use_sim_time=True,
+                     overrides=overrides) as runner:
+        probe = runner.create_node('operator', use_sim_time=True)
+        pub = probe.create_publisher(Twist, io.CMD_VEL_TOPIC, io.COMMAND_QOS)
+        probe.create_subscription(Mode, io.MODE_TOPIC, lambda m: modes.append(m.state),
+                                  io.LATCHED_QOS)
+
+        def on_odom(msg):
+            t = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
+            odom.append((t, msg.pose.pose.position.x, msg.twist.twist.linear.x))
+        probe.create_subscription(Odometry, io.SIM_ODOM_TOPIC, on_odom, io.SENSOR_QOS)
+
+        def tick_cmd():
+            t = probe.get_clock().now().nanoseconds * 1e-9
+            msg = Twist()
+            msg.linear.x = float(schedule(t))
+            pub.publish(msg)
+        probe.create_timer(0.05, tick_cmd)
+        done = runner.spin_until(lambda: bool(odom) and odom[-1][0] >= duration_s, timeout_s)
+        assert done, 'the simulation did not reach its end time'
+    return modes, np.array(odom)
+
+
+def test_driving_over_bumps_with_hard_stops_never_triggers_freefall():
+    def schedule(t):
+        # full speed, hard stop, full speed again, hard stop, reverse
+        if t < 3.0:
+            return 2.5
+        if t < 4.5:
+            return 0.0
+        if t < 7.5:
+            return 2.5
+        if t < 8.5:
+            return 0.0
+        return -1.5
+    modes, odom = drive({'sim': {'scenario': 'bumps'}}, schedule, 10.0)
+    assert Mode.FREEFALL not in modes and Mode.FAULT not in modes, modes
+    # it really drove over the bumps (the first is at x = 1 m) at speed
+    assert odom[:, 1].max() > 5.0
+    assert odom[:, 2].max() > 2.3
+
+
+def test_unarmed_robot_does_not_move():
+    modes, odom = drive({'sim': {'scenario': 'ground'}, 'mode_manager': {'armed_on_start':
+                                                                        False}},
+                        lambda t: 1.0, 2.0)
+    assert modes and all(m == Mode.GROUND for m in modes)
+    assert np.max(np.abs(odom[:, 1] - odom[0, 1])) < 1e-3

@@ -1,0 +1,83 @@
+"""Whole-graph throws: sim + mode manager + attitude controller in one process, sim time.
+
+These are the behaviours the mission stands on: AGRO notices it falls, levels itself with
+wheel reaction torque, lands on four wheels and gives control back to the operator.
+"""
+import math
+
+import numpy as np
+
+from agro_control.robot_model import load_robot_params
+
+ROBOT = load_robot_params()
+
+
+def mode_at(series, t_s):
+    """The mode in force at sim time t (None before the first /mode)."""
+    current = None
+    for t, name in series.modes:
+        if t <= t_s + 1e-9:
+            current = name
+    return current
+
+
+def assert_level(figures, limit_deg):
+    roll, pitch = figures['roll_deg_at_touchdown'], figures['pitch_deg_at_touchdown']
+    assert roll is not None and pitch is not None, figures
+    assert abs(roll) <= limit_deg and abs(pitch) <= limit_deg, figures
+
+
+def test_paper_drop_lands_level_on_four_wheels(throw):
+    f = throw(scenario='drop').figures
+    assert_level(f, 2.5)
+    assert f['wheel_contact_spread_s'] <= 0.030
+    assert f['mode_sequence'][:3] == ['GROUND', 'FREEFALL', 'LANDING']
+
+
+def test_paper_drop_without_controller_keeps_its_attitude(throw):
+    f = throw(scenario='drop', controller=False).figures
+    assert abs(f['roll_deg_at_touchdown'] - 16.0) <= 1.0, f
+    assert abs(f['pitch_deg_at_touchdown'] + 23.0) <= 1.0, f
+
+
+def test_freefall_is_detected_within_50_ms_of_release(throw):
+    for scenario in ('drop', 'ledge'):
+        f = throw(scenario=scenario).figures
+        assert f['detection_delay_s'] is not None and f['detection_delay_s'] <= 0.050, f
+
+
+def test_paper_ledge_lands_level_and_hands_back_to_the_operator(throw):
+    r = throw(scenario='ledge')
+    f, s = r.figures, r.series
+    assert_level(f, 2.0)
+    touchdown = f['touchdown_time_s']
+    # back in GROUND within 1 s of touchdown ...
+    ground_again = [t for t, m in s.modes if m == 'GROUND' and t > touchdown]
+    assert ground_again and ground_again[0] <= touchdown + 1.0, s.modes
+    # ... and obeying the operator's 2.5 m/s: velocity commands at 2.5 m/s / wheel radius
+    after = (s.cmd_t_s > ground_again[0] + 0.3) & (s.cmd_t_s <= touchdown + 1.0 + 0.5)
+    assert after.any()
+    speed = 2.5 / ROBOT.wheel_radius_m
+    assert np.all(s.cmd_mode[after] == 1)
+    assert np.allclose(np.abs(s.cmd_setpoint[after]), speed, rtol=0.05)
+
+
+def test_cmd_vel_never_reaches_the_wheels_in_freefall(throw):
+    s = throw(scenario='ledge').series
+    in_freefall = np.array([mode_at(s, t) == 'FREEFALL' for t in s.cmd_t_s])
+    assert in_freefall.any()
+    # the operator asks 2.5 m/s the whole time; in FREEFALL only torque commands go out
+    assert np.all(s.cmd_mode[in_freefall] == 0)
+
+
+def test_real_drive_off_is_caught_and_lands_on_four_wheels(throw):
+    f = throw(scenario='drive-off').figures
+    assert 'FREEFALL' in f['mode_sequence']
+    assert_level(f, 5.0)
+    assert f['wheel_contact_spread_s'] is not None and f['wheel_contact_spread_s'] <= 0.05
+
+
+def test_from_driving_the_paper_cases_still_land_within_5_deg(throw):
+    for scenario in ('drop', 'ledge'):
+        f = throw(scenario=scenario, from_driving=True).figures
+        assert_level(f, 5.0)
