@@ -269,9 +269,11 @@ class Um7Driver(Node):
         # ROS drivers multiply by 9.80665 (g). The node warns when |a| at rest is not 1 g.
         self.accel_unit = d(self, 'accel_unit', 'g', "unit of DREG_ACCEL_PROC: 'g' or 'm/s2'")
         # Uncertain: the datasheet (p74) divides Euler rates by 16, um7py by 91.02222.
-        euler_rate_lsb = d(self, 'euler_rate_lsb_per_deg_s', codec.EULER_RATE_LSB_PER_DEG_S_DATASHEET,
+        euler_rate_lsb = d(self, 'euler_rate_lsb_per_deg_s',
+                           codec.EULER_RATE_LSB_PER_DEG_S_DATASHEET,
                            'Euler rate scale [LSB per deg/s] (16: datasheet; 91.02222: um7py)',
                            float_range=(1.0, 1000.0))
+        # stddev defaults: ros-drivers/um7's 4e-3 g, 0.06 deg/s and 3 deg (hardware.md 1)
         self.accel_stddev = d(self, 'linear_acceleration_stddev', 4e-3 * STANDARD_GRAVITY_M_S2,
                               'REP-145 accelerometer noise stddev [m/s^2]',
                               float_range=(0.0, 100.0))
@@ -471,8 +473,9 @@ class Um7Driver(Node):
     def _publish_diagnostics(self) -> None:
         st = self.device.parser.stats
         flags = codec.health_flags(self._health)
+        timeout_s = self.device.config.silence_timeout_s
         silent = (self._last_publish_s is None
-                  or time.monotonic() - self._last_publish_s > self.device.config.silence_timeout_s)
+                  or time.monotonic() - self._last_publish_s > timeout_s)
         if not self.link.is_open:
             level, message = ros_common.ERROR, f'port {self.link.port} not open'
         elif silent:
