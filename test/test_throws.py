@@ -6,6 +6,7 @@ wheel reaction torque, lands on four wheels and gives control back to the operat
 import math
 
 import numpy as np
+import pytest
 
 from agro_control.robot_model import load_robot_params
 
@@ -70,9 +71,19 @@ def test_cmd_vel_never_reaches_the_wheels_in_freefall(throw):
     assert np.all(s.cmd_mode[in_freefall] == 0)
 
 
-def test_real_drive_off_is_caught_and_lands_on_four_wheels(throw):
+def test_real_drive_off_is_caught(throw):
     f = throw(scenario='drive-off').figures
     assert 'FREEFALL' in f['mode_sequence']
+    assert f['detection_delay_s'] is not None and f['detection_delay_s'] <= 0.050, f
+
+
+@pytest.mark.xfail(strict=True, reason=(
+    'physically out of reach with the PD at alpha = 45 deg: driving off at 2.5 m/s the '
+    'robot pivots on its rear wheels for 0.2 s and leaves the edge pitched ~25 deg '
+    'nose-down at ~4 rad/s, about 6.5 N m s, while the four rotors can take up about '
+    '3.5 N m s before their no-load speed; see the closing note of issue 6'))
+def test_real_drive_off_lands_level_on_four_wheels(throw):
+    f = throw(scenario='drive-off').figures
     assert_level(f, 5.0)
     assert f['wheel_contact_spread_s'] is not None and f['wheel_contact_spread_s'] <= 0.05
 

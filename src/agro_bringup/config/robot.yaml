@@ -22,3 +22,6 @@
       steering_min_rad: -1.5707963267948966 # steering range (estimate)
       steering_max_rad: 1.5707963267948966
       imu_position_m: [0.0, 0.0, 0.0]       # UM7 in base_link, "near the centre of mass" (paper)
+      chassis_bottom_m: 0.02                # chassis underside below base_link: 6.3 cm ground
+                                            # clearance under 0.0826 m wheels (estimate)
+      chassis_half_size_m: [0.27, 0.15]     # chassis underside half length x, half width y (estimate)

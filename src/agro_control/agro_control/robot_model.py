@@ -43,6 +43,8 @@ class RobotParams:
     steering_min_rad: float
     steering_max_rad: float
     imu_position_m: tuple[float, float, float]
+    chassis_bottom_m: float
+    chassis_half_size_m: tuple[float, float]
 
     def __post_init__(self) -> None:
         positive = ('total_mass_kg', 'wheel_module_mass_kg', 'wheelbase_m', 'track_m',
@@ -60,6 +62,10 @@ class RobotParams:
                              f'({4 * self.wheel_module_mass_kg} kg >= {self.total_mass_kg} kg)')
         if len(self.base_inertia_kg_m2) != 3 or min(self.base_inertia_kg_m2) <= 0:
             raise ValueError('robot parameter base_inertia_kg_m2 must be three positive numbers')
+        if len(self.chassis_half_size_m) != 2 or min(self.chassis_half_size_m) <= 0:
+            raise ValueError('robot parameter chassis_half_size_m must be two positive numbers')
+        if not 0.0 <= self.chassis_bottom_m:
+            raise ValueError('robot parameter chassis_bottom_m must not be negative')
         if len(self.imu_position_m) != 3:
             raise ValueError('robot parameter imu_position_m must be three numbers')
         if not self.steering_min_rad < 0 < self.steering_max_rad:
@@ -95,7 +101,7 @@ class RobotParams:
         kwargs: dict[str, Any] = {}
         for f in dataclasses.fields(cls):
             v = values[f.name]
-            if f.name in ('base_inertia_kg_m2', 'imu_position_m'):
+            if f.name in ('base_inertia_kg_m2', 'imu_position_m', 'chassis_half_size_m'):
                 kwargs[f.name] = tuple(float(x) for x in v)
             else:
                 kwargs[f.name] = float(v)

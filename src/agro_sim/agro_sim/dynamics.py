@@ -158,6 +158,13 @@ class Dynamics:
         self.gravity_w = np.array([0.0, 0.0, -STANDARD_GRAVITY_M_S2])
         self.imu_b = np.asarray(robot.imu_position_m, dtype=float)
         self._geometry_cache: Optional[tuple] = None
+        # the chassis underside: a plate at z = -chassis_bottom_m, sampled at its corners,
+        # edge midpoints and centre for floor contact (belly landings, bumps)
+        hx, hy = robot.chassis_half_size_m
+        self.chassis_half = np.array([hx, hy])
+        self.chassis_z_b = -robot.chassis_bottom_m
+        self.chassis_points_b = np.array([[x, y, self.chassis_z_b] for x in (-hx, 0.0, hx)
+                                          for y in (-hy, 0.0, hy)])
 
     # ----------------------------------------------------------------- kinematics
     def _mass_geometry(self, delta: np.ndarray, delta_dot: np.ndarray):
@@ -288,7 +295,6 @@ class Dynamics:
         a spring with penetration-weighted damping; friction is Coulomb with a viscous
         slip region.
         """
-        cp = self.contact
         centres = self.wheel_centres_w(st, kin)                         # (N, 4, 3)
         axle_w = np.einsum('nij,nwj->nwi', kin.rot, kin.axle_b)
         # ground normal from the bump slope under the wheel centre
@@ -328,16 +334,57 @@ class Dynamics:
             'nij,nwj->nwi', kin.rot, _cross(kin.omega_b[:, None, :], kin.rho_b) + kin.rho_dot_b)
         lever = point - centres
         v_point = v_centre + _cross(rotor_w, lever)
-        vn = np.einsum('nwi,nwi->nw', v_point, normal)
+        force = self._contact_force(pen, v_point, normal)
+        rotor_torque = np.einsum('nwi,nwi->nw', _cross(lever, force), axle_w)
+        return point, force, pen, rotor_torque, touching
+
+    def _contact_force(self, pen: np.ndarray, v_point: np.ndarray,
+                       normal: np.ndarray) -> np.ndarray:
+        """Spring-damper normal force plus regularised Coulomb friction (world), for
+        penetrations ``pen`` (...), point velocities and contact normals (..., 3)."""
+        cp = self.contact
+        vn = np.einsum('...i,...i->...', v_point, normal)
         damping = cp.damping_n_s_m * np.clip(pen / cp.damping_ramp_m, 0.0, 1.0)
-        fn = np.where(touching, np.maximum(cp.stiffness_n_m * pen - damping * vn, 0.0), 0.0)
+        fn = np.where(pen > 0.0, np.maximum(cp.stiffness_n_m * pen - damping * vn, 0.0), 0.0)
         v_t = v_point - vn[..., None] * normal
         speed_t = np.linalg.norm(v_t, axis=-1)
         coeff = np.minimum(cp.friction_damping_n_s_m,
                            cp.friction_coefficient * fn / np.maximum(speed_t, 1e-9))
-        force = fn[..., None] * normal - coeff[..., None] * v_t
-        rotor_torque = np.einsum('nwi,nwi->nw', _cross(lever, force), axle_w)
-        return point, force, pen, rotor_torque, touching
+        return fn[..., None] * normal - coeff[..., None] * v_t
+
+    def chassis_contacts(self, st: State, kin: Kinematics):
+        """Contacts of the chassis underside with the floor, the ledge top and the ledge's
+        edge line (a robot driving off a ledge slides over the edge on its belly once it
+        has tipped far enough). Returns points (N, P, 3), forces (N, P, 3), pen (N, P)."""
+        rel_b = self.chassis_points_b[None] - kin.r_c_b[:, None, :]
+        points = st.x_c[:, None, :] + np.einsum('nij,npj->npi', kin.rot, rel_b)
+        ground = self.terrain.height_m(points[..., 0])
+        pen = ground - points[..., 2]
+        up_b = kin.rot[:, :, 2]                                         # base z in world
+        normal = np.broadcast_to(np.array([0.0, 0.0, 1.0]), points.shape)
+        if self.terrain.has_ledge:
+            t = self.terrain
+            base_y = st.x_c[:, 1]
+            hy = self.chassis_half[1]
+            ys = base_y[:, None] + np.array([-hy, 0.0, hy])[None, :]
+            corner = np.stack([np.full_like(ys, t.ledge_edge_x_m), ys,
+                               np.full_like(ys, t.ledge_height_m)], axis=-1)   # (N, 3, 3)
+            # corner points in the base frame, relative to the base CoM
+            rel = corner - st.x_c[:, None, :]
+            c_b = np.einsum('nji,npj->npi', kin.rot, rel) + kin.r_c_b[:, None, :]
+            inside = ((np.abs(c_b[..., 0]) <= self.chassis_half[0])
+                      & (np.abs(c_b[..., 1]) <= hy + 1e-9)
+                      & (c_b[..., 2] < self.chassis_z_b + self.robot.wheel_radius_m))
+            pen_c = np.where(inside, c_b[..., 2] - self.chassis_z_b, -1.0)
+            points = np.concatenate([points, corner], axis=1)
+            pen = np.concatenate([pen, pen_c], axis=1)
+            normal = np.concatenate([normal, np.broadcast_to(up_b[:, None, :], corner.shape)],
+                                    axis=1)
+        rel_w = points - st.x_c[:, None, :]
+        omega_w = np.einsum('nij,nj->ni', kin.rot, kin.omega_b)
+        base_v = st.v_c - np.einsum('nij,nj->ni', kin.rot, kin.r_c_dot_b)
+        v_point = base_v[:, None, :] + _cross(omega_w[:, None, :], rel_w)
+        return points, self._contact_force(pen, v_point, normal), pen
 
     # ----------------------------------------------------------------- derivatives
     def may_touch(self, st: State) -> bool:
@@ -358,8 +405,10 @@ class Dynamics:
         dp = tau
         if touch:
             point, force, _, rotor_torque, _ = self.contacts(st, kin)
-            dv = dv + force.sum(axis=1) / self.m_total_kg
-            dh = _cross(point - st.x_c[:, None, :], force).sum(axis=1)
+            c_point, c_force, _ = self.chassis_contacts(st, kin)
+            dv = dv + (force.sum(axis=1) + c_force.sum(axis=1)) / self.m_total_kg
+            dh = (_cross(point - st.x_c[:, None, :], force).sum(axis=1)
+                  + _cross(c_point - st.x_c[:, None, :], c_force).sum(axis=1))
             dp = tau + rotor_torque
         omega_q = np.concatenate([kin.omega_b, np.zeros((st.n, 1))], axis=1)
         dq = 0.5 * quat_multiply(st.q, omega_q)

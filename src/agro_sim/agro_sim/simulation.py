@@ -84,6 +84,7 @@ class Simulation:
         self.accel_w = np.zeros((n, 3))
         # touchdown bookkeeping
         self.in_contact = self._touching(self.state, kin)
+        self.chassis_contact = np.zeros(n, dtype=bool)
         self.airborne_since_s = np.where(self.in_contact.any(axis=1), np.nan, 0.0)
         self.release_time_s = np.full(n, np.nan)
         self.touchdown_time_s = np.full(n, np.nan)
@@ -181,13 +182,15 @@ class Simulation:
         """Contact bookkeeping after a step; ``before`` is (q, omega_b) at its start, the
         last contact-free instant of a landing step."""
         t = self.time_s
+        chassis = np.zeros(self.n, dtype=bool)
         if self.dyn.may_touch(self.state):
             _, _, pen, _, _ = self.dyn.contacts(self.state, self.kin)
+            chassis = (self.dyn.chassis_contacts(self.state, self.kin)[2] > 0.0).any(axis=1)
         else:
             pen = np.full((self.n, 4), -1.0)
         touching = pen > 0.0
-        any_touch = touching.any(axis=1)
-        was_touch = self.in_contact.any(axis=1)
+        any_touch = touching.any(axis=1) | chassis
+        was_touch = self.in_contact.any(axis=1) | self.chassis_contact
         # airborne starts when the last contact ends or the fixture lets go
         start = (~any_touch & ~frozen) & (was_touch | np.isnan(self.airborne_since_s))
         # the last contact (or the fixture) was there at the start of this step
@@ -213,6 +216,7 @@ class Simulation:
                                                              pen.max(axis=1)),
                                           self.max_penetration_m)
         self.in_contact = touching
+        self.chassis_contact = chassis
 
     # ----------------------------------------------------------------- readings
     def imu_truth(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
