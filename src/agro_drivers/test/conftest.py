@@ -321,6 +321,7 @@ class OdriveEmulator:
         self.pos_turns = [0.0, 0.0]
         self.vel_turns_s = [0.0, 0.0]
         self.answer = True
+        self.garble = False                      # answer every query with noise
         self._buf = b''
         self._lock = threading.Lock()
 
@@ -329,12 +330,14 @@ class OdriveEmulator:
         self._buf += data
         while b'\n' in self._buf:
             line, self._buf = self._buf.split(b'\n', 1)
-            text = line.decode('ascii')
+            text = line.decode('ascii', errors='replace')
             with self._lock:
                 self.lines.append(text)
             reply = self.handle(text)
+            if reply is not None and self.garble:
+                reply = '\x00\xff#garbage 1.0 nan'
             if reply is not None and self.answer:
-                dev.write(reply.encode('ascii') + b'\r\n')
+                dev.write(reply.encode('latin-1') + b'\r\n')
 
     def handle(self, text: str) -> Optional[str]:
         parts = text.split()

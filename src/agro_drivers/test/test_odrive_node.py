@@ -213,6 +213,23 @@ def test_silent_board_then_unplugged_then_back(ros, odrive_factory):
     assert node.link.losses == 1
 
 
+def test_garbled_replies_are_counted_not_published(ros, odrive_factory):
+    emu, dev = odrive_factory()
+    emu.pos_turns = [0.5, 0.5]
+    states = ros.collect(JointState, WHEEL_STATE_TOPIC, SENSOR_QOS)
+    node = make_driver(ros, dev.path)
+    assert ros.spin_until(lambda: len(states) > 2)
+    emu.garble = True
+    assert ros.spin_until(lambda: node.device.bad_replies > 5)
+    n = len(states)
+    ros.spin_for(0.2)
+    assert len(states) == n                      # nothing published from noise
+    assert not node.device.fault                 # unreadable error words are not errors
+    emu.garble = False
+    assert ros.spin_until(lambda: len(states) > n + 2)
+    assert states[-1].position[0] == pytest.approx(math.pi)
+
+
 def test_shutdown_requests_idle(ros, odrive_factory):
     emu, dev = odrive_factory()
     states = ros.collect(JointState, WHEEL_STATE_TOPIC, SENSOR_QOS)
