@@ -1,0 +1,155 @@
+"""The ``agro`` command line as a user runs it: a subprocess, the environment inherited.
+
+``./agro throw ...`` execs ``python -m agro_bringup.cli throw ...``; so do these tests, with
+the working directory a fresh temporary folder (ROS_DOMAIN_ID is the test run's private one).
+"""
+from __future__ import annotations
+
+import glob
+import json
+import os
+import re
+import struct
+import subprocess
+import sys
+from typing import Any
+
+import pytest
+
+TIMEOUT_S = 300.0
+IMU_PERIOD_S = 0.005
+
+
+def agro(*args: str, cwd: str) -> subprocess.CompletedProcess:
+    """Run ``agro <args>`` the way ./agro does; output captured as text."""
+    return subprocess.run([sys.executable, '-m', 'agro_bringup.cli', *args], cwd=cwd,
+                          capture_output=True, text=True, timeout=TIMEOUT_S)
+
+
+def first_json(text: str) -> Any:
+    """The JSON document at the start of ``text`` (whatever follows it)."""
+    value, _ = json.JSONDecoder().raw_decode(text.lstrip())
+    return value
+
+
+def test_no_argument_run_compares_and_writes_a_results_folder(tmp_path):
+    results = tmp_path / 'res'
+    r = agro('throw', '--results', str(results), cwd=str(tmp_path))
+    assert r.returncode == 0, r.stderr[-3000:]
+    assert 'Traceback' not in r.stderr
+    lines = r.stdout.splitlines()
+    # the comparison table: a header with both columns, figures in both
+    assert any(line.split() == ['controlled', 'uncontrolled'] for line in lines), r.stdout
+    roll = [line for line in lines if line.startswith('roll at touchdown')]
+    assert len(roll) == 1 and len(re.findall(r'-?\d+\.\d+', roll[0])) == 2, roll
+    assert 'ledge' in lines[0], lines[0]
+    found = [line[len('results: '):] for line in lines if line.startswith('results: ')]
+    assert len(found) == 1, r.stdout
+    folder = found[0]
+    assert os.path.isabs(folder) and os.path.isdir(folder)
+    assert os.path.dirname(folder) == str(results)
+    for label in ('on', 'off'):
+        bag = os.path.join(folder, 'bag', label)
+        assert os.path.isfile(os.path.join(bag, 'metadata.yaml')), bag
+        mcaps = glob.glob(os.path.join(bag, '*.mcap'))
+        assert len(mcaps) == 1 and os.path.getsize(mcaps[0]) > 1000, mcaps
+    png = os.path.join(folder, 'throw.png')
+    import matplotlib.image
+    image = matplotlib.image.imread(png)
+    assert image.ndim == 3 and image.shape[0] >= 200 and image.shape[1] >= 200, image.shape
+    assert image.std() > 0.01   # not a blank canvas
+
+
+@pytest.fixture(scope='module')
+def drop_bag(tmp_path_factory):
+    """``agro throw --scenario drop --bag DIR --json``: (bag dir, completed process)."""
+    tmp = tmp_path_factory.mktemp('drop')
+    bag = tmp / 'b'
+    r = agro('throw', '--scenario', 'drop', '--bag', str(bag), '--json', cwd=str(tmp))
+    assert r.returncode == 0, r.stderr[-3000:]
+    return bag, r
+
+
+def test_report_of_a_throw_bag_agrees_with_the_throw(drop_bag, tmp_path):
+    bag, thrown = drop_bag
+    live = first_json(thrown.stdout)
+    assert os.path.isfile(bag / 'metadata.yaml')
+    r = agro('report', str(bag), '--json', cwd=str(tmp_path))
+    assert r.returncode == 0, r.stderr[-3000:]
+    read = json.loads(r.stdout)
+    for key in ('release_time_s', 'touchdown_time_s'):
+        assert live[key] is not None and read[key] is not None, (key, live, read)
+        assert abs(live[key] - read[key]) <= IMU_PERIOD_S + 1e-9, (key, live[key], read[key])
+    for key in ('roll_deg_at_touchdown', 'pitch_deg_at_touchdown'):
+        assert live[key] is not None and read[key] is not None, (key, live, read)
+        assert abs(live[key] - read[key]) <= 0.5, (key, live[key], read[key])
+    # the paper's drop: released after the 0.5 s hold, down in about sqrt(2 h / g)
+    assert abs(live['release_time_s'] - 0.5) <= 0.02, live
+    assert 0.35 <= live['touchdown_time_s'] - live['release_time_s'] <= 0.55, live
+
+
+@pytest.mark.xfail(strict=True, reason="cli.py cmd_throw prints 'bag (on): ...' on stdout "
+                   'after the JSON document; fix: with --json print the results/bag/plot '
+                   'lines to stderr')
+def test_throw_json_output_is_one_json_document(drop_bag):
+    _, thrown = drop_bag
+    figures = json.loads(thrown.stdout)
+    assert 'touchdown_time_s' in figures
+
+
+def _random_mcap(path: str) -> str:
+    with open(path, 'wb') as f:
+        f.write(os.urandom(1) + b'not an mcap' + os.urandom(4096))
+    return path
+
+
+def _damaged_mcap(path: str) -> str:
+    # the MCAP magic, then a record whose length field is garbage (a damaged download)
+    with open(path, 'wb') as f:
+        f.write(b'\x89MCAP0\r\n' + struct.pack('<BQ', 0x01, 2 ** 64 - 1) + b'\0' * 64)
+    return path
+
+
+BAD_INPUT = {
+    'negative height': lambda d: ['throw', '--height', '-1'],
+    'unknown scenario': lambda d: ['throw', '--scenario', 'nope'],
+    'roll not a number': lambda d: ['throw', '--roll', 'abc'],
+    'missing bag': lambda d: ['report', '/does/not/exist'],
+    'random bytes x.mcap': lambda d: ['report', _random_mcap(os.path.join(d, 'x.mcap'))],
+    'empty folder': lambda d: ['report', d],
+    'unknown subcommand': lambda d: ['frobnicate'],
+}
+
+
+@pytest.mark.parametrize('case', list(BAD_INPUT))
+def test_bad_input_is_one_line_on_stderr_and_a_failure_exit(case, tmp_path):
+    folder = tmp_path / 'in'
+    folder.mkdir()
+    r = agro(*BAD_INPUT[case](str(folder)), cwd=str(tmp_path))
+    assert r.returncode != 0, (r.stdout, r.stderr)
+    assert 'Traceback' not in r.stderr, r.stderr
+    lines = r.stderr.splitlines()
+    assert len(lines) == 1 and lines[0].strip(), r.stderr
+    assert r.stdout == '', r.stdout
+    # and nothing was run: no bag, no results folder
+    assert sorted(os.listdir(tmp_path)) == ['in'], os.listdir(tmp_path)
+
+
+@pytest.mark.xfail(strict=True, reason='bag.py _McapScan.records passes a garbage u64 '
+                   'record length to f.read (OverflowError, or a huge allocation); fix: '
+                   'treat a length beyond the end of the file as damage (truncated)')
+def test_damaged_mcap_is_one_line_on_stderr(tmp_path):
+    r = agro('report', _damaged_mcap(str(tmp_path / 'd.mcap')), cwd=str(tmp_path))
+    assert r.returncode != 0
+    assert 'Traceback' not in r.stderr, r.stderr
+    lines = r.stderr.splitlines()
+    assert len(lines) == 1 and lines[0].strip(), r.stderr
+
+
+@pytest.mark.parametrize('command', ['throw', 'report'])
+def test_help(command, tmp_path):
+    r = agro(command, '--help', cwd=str(tmp_path))
+    assert r.returncode == 0, r.stderr
+    assert r.stdout.startswith(f'usage: agro {command}'), r.stdout
+    assert '--json' in r.stdout and '--plot' in r.stdout
+    assert r.stderr == ''
