@@ -63,10 +63,14 @@ class PtyDevice:
         return self._master is not None
 
     def unplug(self) -> None:
-        """The device disappears: the pty closes, the driver's fd errors (EIO)."""
+        """The device disappears: the pty closes, the driver's fd errors (EIO), and the
+        symlink goes too (as /dev/serial/by-id does), so the driver cannot reopen a pty
+        number the kernel hands to someone else meanwhile."""
         with self._lock:
             master, slave = self._master, self._slave
             self._master = self._slave = None
+            if self.path.is_symlink():
+                self.path.unlink()
         for fd in (master, slave):
             if fd is not None:
                 os.close(fd)

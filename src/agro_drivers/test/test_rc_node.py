@@ -61,8 +61,7 @@ def test_arm_switch_edges_call_the_arm_service(ros, sbus_device):
     ros.spin_for(0.3)
     assert arm.requests == []
     src.channels[ARM_CH] = LOW
-    ros.spin_for(0.1)
-    assert arm.requests == [False]               # on -> off: disarm
+    assert ros.spin_until(lambda: arm.requests == [False])   # on -> off: disarm
     src.channels[ARM_CH] = HIGH
     assert ros.spin_until(lambda: arm.requests == [False, True])
     src.channels[ARM_CH] = LOW

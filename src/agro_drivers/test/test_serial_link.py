@@ -78,6 +78,7 @@ def test_lost_port_reported_once_then_reopened(tmp_path):
     assert link.poll_open()
     os.close(master)
     os.close(slave)
+    path.unlink()                                # the device's path goes with it
     for _ in range(50):                          # reads and writes on the dead port
         assert link.read() == b''
         link.write(b'x')
@@ -85,9 +86,7 @@ def test_lost_port_reported_once_then_reopened(tmp_path):
     assert len(log.of('error')) == 1 and 'lost' in log.of('error')[0]
     master, slave = os.openpty()
     tty.setraw(slave)
-    tmp = tmp_path / 'new'
-    os.symlink(os.ttyname(slave), tmp)
-    os.replace(tmp, path)
+    os.symlink(os.ttyname(slave), path)
     try:
         for _ in range(100):
             if link.write(b'ok'):
