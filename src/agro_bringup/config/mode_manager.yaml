@@ -5,14 +5,14 @@
 mode_manager:
   ros__parameters:
     # Freefall detection. At release |f| drops from ~g to ~0 within one sample, so the
-    # detection delay is the debounce plus at most one IMU period: 20 ms + 5 ms at 200 Hz,
-    # half the 50 ms budget (each 10 ms costs 1/3-1/2 deg at touchdown). 0.3 g sits far
-    # above IMU noise (~0.1 m/s^2) and far below what the robot feels with its wheels on
-    # the ground: on a 5 cm bump one corner is lifted but the others still carry it, and
-    # hard braking raises |f|. Only a phase with the whole robot ballistic for 20 ms (a real
-    # jump) passes both tests. PX4's 0.3 s debounce would eat 3/4 of a 0.4 s fall.
+    # detection delay is the debounce plus at most one IMU period: 40 ms + 5 ms at 200 Hz,
+    # inside the 50 ms budget (each 10 ms costs 1/3-1/2 deg at touchdown). 0.3 g sits far
+    # above IMU noise (~0.1 m/s^2). The debounce is set by the simulator's worst ground
+    # case: braking hard from 2.5 m/s while the front wheels climb a 5 cm x 0.5 m bump
+    # throws the robot into a real 35 ms hop (12 ms without braking); a 40 ms debounce
+    # rides it out. PX4's 0.3 s debounce would eat 3/4 of a 0.4 s fall.
     freefall_threshold_m_s2: 3.0        # |f| below this counts as falling (~0.3 g)
-    freefall_debounce_s: 0.02           # ... on every sample for this long before FREEFALL
+    freefall_debounce_s: 0.04           # ... on every sample for this long before FREEFALL
     impact_threshold_m_s2: 25.0         # |f| above this in FREEFALL = impact (paper: ~4 g peak)
     contact_threshold_m_s2: 7.0         # |f| above this ...
     contact_debounce_s: 0.05            # ... for this long in FREEFALL = sustained ground contact
