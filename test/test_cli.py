@@ -88,9 +88,6 @@ def test_report_of_a_throw_bag_agrees_with_the_throw(drop_bag, tmp_path):
     assert 0.35 <= live['touchdown_time_s'] - live['release_time_s'] <= 0.55, live
 
 
-@pytest.mark.xfail(strict=True, reason="cli.py cmd_throw prints 'bag (on): ...' on stdout "
-                   'after the JSON document; fix: with --json print the results/bag/plot '
-                   'lines to stderr')
 def test_throw_json_output_is_one_json_document(drop_bag):
     _, thrown = drop_bag
     figures = json.loads(thrown.stdout)
@@ -135,9 +132,6 @@ def test_bad_input_is_one_line_on_stderr_and_a_failure_exit(case, tmp_path):
     assert sorted(os.listdir(tmp_path)) == ['in'], os.listdir(tmp_path)
 
 
-@pytest.mark.xfail(strict=True, reason='bag.py _McapScan.records passes a garbage u64 '
-                   'record length to f.read (OverflowError, or a huge allocation); fix: '
-                   'treat a length beyond the end of the file as damage (truncated)')
 def test_damaged_mcap_is_one_line_on_stderr(tmp_path):
     r = agro('report', _damaged_mcap(str(tmp_path / 'd.mcap')), cwd=str(tmp_path))
     assert r.returncode != 0

@@ -494,6 +494,8 @@ class _McapScan:
 
     def records(self, f: BinaryIO) -> Iterator[tuple[int, bytes]]:
         """(opcode, content) of the top-level records, chunks expanded; stops at damage."""
+        end = f.seek(0, os.SEEK_END)
+        f.seek(0)
         magic = f.read(len(MCAP_MAGIC))
         if magic != MCAP_MAGIC:
             raise BagError(f'{self.path} is not an MCAP file')
@@ -506,6 +508,9 @@ class _McapScan:
                 self.truncated = True
                 return
             opcode, length = struct.unpack('<BQ', head)
+            if length > end - f.tell():         # a length past the end: damage, not data
+                self.truncated = True
+                return
             content = f.read(length)
             if len(content) < length:
                 self.truncated = True

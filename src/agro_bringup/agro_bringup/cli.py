@@ -150,13 +150,14 @@ def cmd_throw(argv: Sequence[str]) -> int:
         for label, r in runs.items():
             print(f'controller {label}: {r.sim_time_s:.2f} s simulated in '
                   f'{r.wall_time_s:.1f} s wall')
+    where = sys.stderr if args.json else sys.stdout   # --json: stdout is one JSON document
     if folder:
-        print(f'results: {folder}')
+        print(f'results: {folder}', file=where)
     if bag:
         for label, r in runs.items():
-            print(f'bag ({label}): {r.bag}')
+            print(f'bag ({label}): {r.bag}', file=where)
     if plot:
-        print(f'plot: {os.path.abspath(plot)}')
+        print(f'plot: {os.path.abspath(plot)}', file=where)
     return 0
 
 
@@ -188,8 +189,8 @@ def cmd_report(argv: Sequence[str]) -> int:
     else:
         print(f'AGRO report: {args.bag}')
         print(format_figures(figures))
-        if args.plot:
-            print(f'plot: {os.path.abspath(args.plot)}')
+    if args.plot:
+        print(f'plot: {os.path.abspath(args.plot)}', file=sys.stderr if args.json else sys.stdout)
     return 0
 
 

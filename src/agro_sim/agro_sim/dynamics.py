@@ -75,6 +75,20 @@ def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return out
 
 
+def to_world(rot: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """Rotate base-frame vectors to the world: rot (N, 3, 3), v (N, 3) or (N, P, 3)."""
+    if v.ndim == 2:
+        return np.matmul(rot, v[:, :, None])[:, :, 0]
+    return np.matmul(v, rot.transpose(0, 2, 1))
+
+
+def to_base(rot: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """Rotate world vectors into the base frame (the transpose of :func:`to_world`)."""
+    if v.ndim == 2:
+        return np.matmul(v[:, None, :], rot)[:, 0, :]
+    return np.matmul(v, rot)
+
+
 def _solve3(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Solve a x = b for batches of 3x3 systems by the cofactor inverse."""
     c00 = a[..., 1, 1] * a[..., 2, 2] - a[..., 1, 2] * a[..., 2, 1]
@@ -217,7 +231,7 @@ class Dynamics:
         axle, r_c, r_c_dot, rho, rho_dot, j_sys, nn, h_steer = self._mass_geometry(
             delta, delta_dot)
         rot = quat_to_matrix(st.q)
-        h_b = np.einsum('nji,nj->ni', rot, st.h_w)
+        h_b = to_base(rot, st.h_w)
         rhs = h_b - np.einsum('nwi,nw->ni', axle, st.p) - h_steer
         omega_b = _solve3(j_sys - self.j_spin * nn, rhs)
         wheel_speed = st.p / self.j_spin - np.einsum('nwi,ni->nw', axle, omega_b)
@@ -231,7 +245,7 @@ class Dynamics:
         axle, _, _, _, _, j_sys, _, h_steer = self._mass_geometry(st.delta, st.delta_dot)
         h_b = (np.einsum('nij,nj->ni', j_sys, omega_b)
                + self.j_spin * np.einsum('nw,nwi->ni', wheel_speed, axle) + h_steer)
-        return np.einsum('nij,nj->ni', quat_to_matrix(st.q), h_b)
+        return to_world(quat_to_matrix(st.q), h_b)
 
     def rotor_momenta(self, axle_b: np.ndarray, omega_b: np.ndarray,
                       wheel_speed: np.ndarray) -> np.ndarray:
@@ -240,7 +254,7 @@ class Dynamics:
 
     def base_pose(self, st: State, kin: Kinematics) -> tuple[np.ndarray, np.ndarray]:
         """Base CoM position and velocity (world) from the system CoM state."""
-        pos = st.x_c - np.einsum('nij,nj->ni', kin.rot, kin.r_c_b)
+        pos = st.x_c - to_world(kin.rot, kin.r_c_b)
         vel = st.v_c - np.einsum('nij,nj->ni', kin.rot,
                                  _cross(kin.omega_b, kin.r_c_b) + kin.r_c_dot_b)
         return pos, vel
@@ -253,7 +267,7 @@ class Dynamics:
 
     def wheel_centres_w(self, st: State, kin: Kinematics) -> np.ndarray:
         """Wheel centre positions in the world, (N, 4, 3)."""
-        return st.x_c[:, None, :] + np.einsum('nij,nwj->nwi', kin.rot, kin.rho_b)
+        return st.x_c[:, None, :] + to_world(kin.rot, kin.rho_b)
 
     # ----------------------------------------------------------------- actuators
     def motor_torque_nm(self, mode: np.ndarray, setpoint: np.ndarray,
@@ -296,7 +310,7 @@ class Dynamics:
         slip region.
         """
         centres = self.wheel_centres_w(st, kin)                         # (N, 4, 3)
-        axle_w = np.einsum('nij,nwj->nwi', kin.rot, kin.axle_b)
+        axle_w = to_world(kin.rot, kin.axle_b)
         # ground normal from the bump slope under the wheel centre
         _, slope = self.terrain.bump_height_m(centres[..., 0])
         normal = np.stack([-slope, np.zeros_like(slope), np.ones_like(slope)], axis=-1)
@@ -327,11 +341,11 @@ class Dynamics:
             normal = np.where(use_c[..., None], d / np.maximum(dist, 1e-9)[..., None], normal)
         touching = pen > 0.0
         # velocity of the tyre material at the contact point
-        omega_w = np.einsum('nij,nj->ni', kin.rot, kin.omega_b)
+        omega_w = to_world(kin.rot, kin.omega_b)
         steer_w = kin.rot[:, :, 2][:, None, :] * st.delta_dot[..., None]
         rotor_w = omega_w[:, None, :] + steer_w + kin.wheel_speed[..., None] * axle_w
-        v_centre = st.v_c[:, None, :] + np.einsum(
-            'nij,nwj->nwi', kin.rot, _cross(kin.omega_b[:, None, :], kin.rho_b) + kin.rho_dot_b)
+        v_centre = st.v_c[:, None, :] + to_world(
+            kin.rot, _cross(kin.omega_b[:, None, :], kin.rho_b) + kin.rho_dot_b)
         lever = point - centres
         v_point = v_centre + _cross(rotor_w, lever)
         force = self._contact_force(pen, v_point, normal)
@@ -357,7 +371,7 @@ class Dynamics:
         edge line (a robot driving off a ledge slides over the edge on its belly once it
         has tipped far enough). Returns points (N, P, 3), forces (N, P, 3), pen (N, P)."""
         rel_b = self.chassis_points_b[None] - kin.r_c_b[:, None, :]
-        points = st.x_c[:, None, :] + np.einsum('nij,npj->npi', kin.rot, rel_b)
+        points = st.x_c[:, None, :] + to_world(kin.rot, rel_b)
         ground = self.terrain.height_m(points[..., 0])
         pen = ground - points[..., 2]
         up_b = kin.rot[:, :, 2]                                         # base z in world
@@ -371,7 +385,7 @@ class Dynamics:
                                np.full_like(ys, t.ledge_height_m)], axis=-1)   # (N, 3, 3)
             # corner points in the base frame, relative to the base CoM
             rel = corner - st.x_c[:, None, :]
-            c_b = np.einsum('nji,npj->npi', kin.rot, rel) + kin.r_c_b[:, None, :]
+            c_b = to_base(kin.rot, rel) + kin.r_c_b[:, None, :]
             inside = ((np.abs(c_b[..., 0]) <= self.chassis_half[0])
                       & (np.abs(c_b[..., 1]) <= hy + 1e-9)
                       & (c_b[..., 2] < self.chassis_z_b + self.robot.wheel_radius_m))
@@ -380,9 +394,11 @@ class Dynamics:
             pen = np.concatenate([pen, pen_c], axis=1)
             normal = np.concatenate([normal, np.broadcast_to(up_b[:, None, :], corner.shape)],
                                     axis=1)
+        if not (pen > 0.0).any():                  # the usual case: nothing touches
+            return points, np.zeros_like(points), pen
         rel_w = points - st.x_c[:, None, :]
-        omega_w = np.einsum('nij,nj->ni', kin.rot, kin.omega_b)
-        base_v = st.v_c - np.einsum('nij,nj->ni', kin.rot, kin.r_c_dot_b)
+        omega_w = to_world(kin.rot, kin.omega_b)
+        base_v = st.v_c - to_world(kin.rot, kin.r_c_dot_b)
         v_point = base_v[:, None, :] + _cross(omega_w[:, None, :], rel_w)
         return points, self._contact_force(pen, v_point, normal), pen
 

@@ -11,7 +11,7 @@ import numpy as np
 
 from agro_control.robot_model import RobotParams, STANDARD_GRAVITY_M_S2, WHEEL_NAMES
 from agro_control.rotations import euler_from_quat, quat_from_euler
-from agro_sim.dynamics import ContactParams, Dynamics, MODE_TORQUE, State
+from agro_sim.dynamics import ContactParams, Dynamics, MODE_TORQUE, State, to_base, to_world
 from agro_sim.scenarios import Scenario
 from agro_sim.terrain import Terrain
 
@@ -121,7 +121,7 @@ class Simulation:
         kin = dyn.kinematics(st)
         # place the lowest rim point: height_m above the floor, or resting on the ground
         centres = dyn.wheel_centres_w(st, kin)
-        axle_w = np.einsum('nij,nwj->nwi', kin.rot, kin.axle_b)
+        axle_w = to_world(kin.rot, kin.axle_b)
         down = -(np.array([0.0, 0.0, 1.0]) - axle_w[..., 2:3] * axle_w)
         down /= np.linalg.norm(down, axis=-1, keepdims=True)
         lowest = (centres + dyn.r_wheel_m * down)[..., 2].min(axis=1)
@@ -226,7 +226,7 @@ class Simulation:
         less gravity, in the base frame: +9.81 on z at rest, about 0 in free fall.
         """
         f_w = self.accel_w - self.dyn.gravity_w
-        f_b = np.einsum('nji,nj->ni', self.kin.rot, f_w)
+        f_b = to_base(self.kin.rot, f_w)
         return f_b, self.kin.omega_b.copy(), self.state.q.copy()
 
     def touchdown(self, i: int = 0) -> Optional[Touchdown]:
