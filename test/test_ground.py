@@ -1,9 +1,7 @@
 """Whole-graph ground behaviour: driving over bumps and stopping hard never looks like a
 fall; an unarmed robot does not move."""
-import time
 
 import numpy as np
-import pytest
 from geometry_msgs.msg import Twist
 from nav_msgs.msg import Odometry
 

@@ -3,7 +3,6 @@
 These are the behaviours the mission stands on: AGRO notices it falls, levels itself with
 wheel reaction torque, lands on four wheels and gives control back to the operator.
 """
-import math
 
 import numpy as np
 import pytest

@@ -18,9 +18,7 @@ import math
 from typing import Optional
 
 import numpy as np
-import rclpy
 from agro_msgs.msg import AttitudeControllerState, Mode, SteeringCommand, WheelCommand
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from sensor_msgs.msg import Imu, JointState
 
@@ -30,6 +28,7 @@ from agro_control.attitude_law import AttitudeGains, AttitudeLaw, rpy_from_quate
 from agro_control.kinematics import steering_from_alpha_beta
 from agro_control.msg_conv import JointReader, stamp_ns, stamp_s, steering_command, wheel_command
 from agro_control.ros_params import ParamSpec, declare_node_parameters, declare_robot_parameters
+from agro_control.node_main import run_node
 
 _GAIN_MAX = 1e4
 """Upper end of the gain parameter ranges (a typo guard, far above any useful gain)."""
@@ -178,17 +177,7 @@ class AttitudeController(Node):
 
 def main(args=None) -> None:
     """Entry point ``attitude_controller``."""
-    rclpy.init(args=args)
-    node = None
-    try:
-        node = AttitudeController()
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
+    run_node(AttitudeController, args)
 
 
 if __name__ == '__main__':

@@ -49,11 +49,9 @@ import math
 from typing import Optional
 
 import numpy as np
-import rclpy
 from agro_msgs.msg import Mode, SteeringCommand, WheelCommand
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from geometry_msgs.msg import Twist
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from sensor_msgs.msg import Imu, JointState
 from std_srvs.srv import SetBool
@@ -63,6 +61,7 @@ from agro_control.ground_drive import GroundDrive, GroundDriveConfig
 from agro_control.mode_machine import ModeConfig, ModeMachine, ModeState, Transition
 from agro_control.msg_conv import JointReader, stamp_ns, stamp_s, steering_command, wheel_command
 from agro_control.ros_params import ParamSpec, declare_node_parameters, declare_robot_parameters
+from agro_control.node_main import run_node
 
 PARAMS = {
     'freefall_threshold_m_s2': ParamSpec('|specific force| below this counts as falling '
@@ -272,17 +271,7 @@ class ModeManager(Node):
 
 def main(args=None) -> None:
     """Entry point ``mode_manager``."""
-    rclpy.init(args=args)
-    node = None
-    try:
-        node = ModeManager()
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
+    run_node(ModeManager, args)
 
 
 if __name__ == '__main__':

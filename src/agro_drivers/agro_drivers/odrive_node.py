@@ -20,13 +20,12 @@ from agro_control.interfaces import (COMMAND_QOS, DIAGNOSTICS_TOPIC, SENSOR_QOS,
 from agro_control.robot_model import WHEEL_NAMES
 from agro_msgs.msg import WheelCommand
 from diagnostic_msgs.msg import DiagnosticArray
-import rclpy
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 
 from agro_drivers import odrive_codec as codec, ros_common
 from agro_drivers.serial_link import Logger, SerialLink, StoppableThread
+from agro_control.node_main import run_node
 
 FEED_FRACTION = 0.25               # feed the watchdog after a quarter of its timeout
 LOG_THROTTLE_S = 1.0
@@ -429,17 +428,7 @@ class OdriveDriver(Node):
 
 def main(args: Optional[list[str]] = None) -> None:
     """Entry point of ``odrive_driver`` (run one per board, e.g. as odrive_front)."""
-    rclpy.init(args=args)
-    node = None
-    try:
-        node = OdriveDriver()
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
+    run_node(OdriveDriver, args)
 
 
 if __name__ == '__main__':

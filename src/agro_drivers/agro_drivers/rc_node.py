@@ -16,14 +16,13 @@ from typing import Any, Optional
 from agro_control.interfaces import ARM_SERVICE, CMD_VEL_TOPIC, COMMAND_QOS, DIAGNOSTICS_TOPIC
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import Twist
-import rclpy
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 import serial
 from std_srvs.srv import SetBool
 
 from agro_drivers import ros_common, sbus_codec as codec
 from agro_drivers.serial_link import SerialLink, StoppableThread
+from agro_control.node_main import run_node
 
 LOG_THROTTLE_S = 2.0
 QUEUE_MAX = 200
@@ -246,17 +245,7 @@ class RcBridge(Node):
 
 def main(args: Optional[list[str]] = None) -> None:
     """Entry point of ``rc_bridge``."""
-    rclpy.init(args=args)
-    node = None
-    try:
-        node = RcBridge()
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
+    run_node(RcBridge, args)
 
 
 if __name__ == '__main__':

@@ -16,13 +16,12 @@ from agro_control.interfaces import (COMMAND_QOS, DIAGNOSTICS_TOPIC, SENSOR_QOS,
 from agro_control.robot_model import WHEEL_NAMES
 from agro_msgs.msg import SteeringCommand
 from diagnostic_msgs.msg import DiagnosticArray
-import rclpy
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 
 from agro_drivers import maestro_codec as codec, ros_common
 from agro_drivers.serial_link import SerialLink
+from agro_control.node_main import run_node
 
 LOG_THROTTLE_S = 1.0
 NUM_WHEELS = len(WHEEL_NAMES)
@@ -156,17 +155,7 @@ class ServoDriver(Node):
 
 def main(args: Optional[list[str]] = None) -> None:
     """Entry point of ``servo_driver``."""
-    rclpy.init(args=args)
-    node = None
-    try:
-        node = ServoDriver()
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
+    run_node(ServoDriver, args)
 
 
 if __name__ == '__main__':

@@ -20,8 +20,6 @@ from agro_control.interfaces import (DIAGNOSTICS_TOPIC, IMU_FRAME, IMU_RESET_EKF
 from agro_control.robot_model import STANDARD_GRAVITY_M_S2
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import Vector3Stamped
-import rclpy
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.time import Time
 from sensor_msgs.msg import Imu, Temperature
@@ -29,6 +27,7 @@ from std_srvs.srv import Trigger
 
 from agro_drivers import ros_common, um7_codec as codec
 from agro_drivers.serial_link import Logger, SerialLink, StoppableThread
+from agro_control.node_main import run_node
 
 COMMAND_TRIES = 3                  # like DRV2's sendWaitAck, fewer tries (hardware.md)
 ACCEL_UNITS = ('g', 'm/s2')
@@ -509,17 +508,7 @@ class Um7Driver(Node):
 
 def main(args: Optional[list[str]] = None) -> None:
     """Entry point of ``um7_driver``."""
-    rclpy.init(args=args)
-    node = None
-    try:
-        node = Um7Driver()
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
+    run_node(Um7Driver, args)
 
 
 if __name__ == '__main__':

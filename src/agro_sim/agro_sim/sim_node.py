@@ -18,13 +18,11 @@ import time
 from typing import Optional
 
 import numpy as np
-import rclpy
 from builtin_interfaces.msg import Time
 from geometry_msgs.msg import Vector3
 from nav_msgs.msg import Odometry
 from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor
 from rclpy.clock import Clock, ClockType
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import Imu, JointState
@@ -38,6 +36,7 @@ from agro_sim.dynamics import ContactParams
 from agro_sim.imu_model import ImuModel, ImuNoise
 from agro_sim.scenarios import get_scenario, scenario_names, with_overrides
 from agro_sim.simulation import Simulation
+from agro_control.node_main import run_node
 
 NAN = float('nan')
 
@@ -372,17 +371,7 @@ class SimNode(Node):
 
 def main(args=None) -> None:
     """Run the simulator node."""
-    rclpy.init(args=args)
-    node = None
-    try:
-        node = SimNode()
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
+    run_node(SimNode, args)
 
 
 if __name__ == '__main__':
