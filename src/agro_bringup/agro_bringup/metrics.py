@@ -27,20 +27,15 @@ import dataclasses
 import math
 from typing import Any, Iterable, Optional
 
-from agro_control.robot_model import WHEEL_NAMES
+from agro_control.robot_model import STANDARD_GRAVITY_M_S2, WHEEL_NAMES
+from agro_control.topic_names import (ATTITUDE_STATE_TOPIC, IMU_TOPIC, MODE_TOPIC,
+                                      SIM_TOUCHDOWN_TOPIC, WHEEL_COMMAND_TOPIC,
+                                      WHEEL_STATE_TOPIC)
 from agro_control.rotations import euler_from_quat
 import numpy as np
 
-G_M_S2 = 9.80665
+G_M_S2 = STANDARD_GRAVITY_M_S2
 """Standard gravity [m/s^2]: the unit of the acceleration figures."""
-
-# Topic names (the same as agro_control.interfaces, which imports rclpy; a test checks).
-IMU_TOPIC = '/imu/data'
-MODE_TOPIC = '/mode'
-WHEEL_COMMAND_TOPIC = '/wheels/command'
-WHEEL_STATE_TOPIC = '/wheels/state'
-ATTITUDE_STATE_TOPIC = '/attitude/state'
-SIM_TOUCHDOWN_TOPIC = '/sim/touchdown'
 
 SERIES_TOPICS: tuple[str, ...] = (IMU_TOPIC, MODE_TOPIC, WHEEL_COMMAND_TOPIC,
                                   WHEEL_STATE_TOPIC, ATTITUDE_STATE_TOPIC, SIM_TOUCHDOWN_TOPIC)

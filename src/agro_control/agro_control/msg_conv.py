@@ -4,6 +4,7 @@ from __future__ import annotations
 from typing import Optional, Sequence
 
 import numpy as np
+from builtin_interfaces.msg import Time
 from agro_msgs.msg import SteeringCommand, WheelCommand
 
 from agro_control.robot_model import WHEEL_NAMES
@@ -12,6 +13,11 @@ from agro_control.robot_model import WHEEL_NAMES
 def stamp_ns(stamp) -> int:
     """A builtin_interfaces/Time as integer nanoseconds (exact, orderable)."""
     return int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
+
+
+def time_from_ns(t_ns: int) -> Time:
+    """Integer nanoseconds as a builtin_interfaces/Time."""
+    return Time(sec=t_ns // 1_000_000_000, nanosec=t_ns % 1_000_000_000)
 
 
 def stamp_s(stamp) -> float:

@@ -11,11 +11,13 @@ import dataclasses
 import math
 from typing import Optional
 
+from agro_control.kinematics import steering_from_alpha_beta
+
 FREEFALL_ALPHA_RAD = math.pi / 4.0
 """The paper's freefall steering alpha (beta = 0): delta = (a, -a, a, -a)."""
 
-FREEFALL_STEERING_RAD = (FREEFALL_ALPHA_RAD, -FREEFALL_ALPHA_RAD,
-                         FREEFALL_ALPHA_RAD, -FREEFALL_ALPHA_RAD)
+FREEFALL_STEERING_RAD: tuple[float, float, float, float] = tuple(
+    float(d) for d in steering_from_alpha_beta(FREEFALL_ALPHA_RAD, 0.0))  # type: ignore
 DRIVING_STEERING_RAD = (0.0, 0.0, 0.0, 0.0)
 
 

@@ -29,6 +29,7 @@ from sensor_msgs.msg import Imu, JointState
 from std_srvs.srv import Trigger
 
 from agro_control import interfaces as io
+from agro_control.msg_conv import stamp_ns, time_from_ns
 from agro_control.robot_model import WHEEL_NAMES
 from agro_control.ros_params import declare_robot_parameters
 from agro_msgs.msg import SteeringCommand, Touchdown, WheelCommand
@@ -39,14 +40,6 @@ from agro_sim.simulation import Simulation
 from agro_control.node_main import run_node
 
 NAN = float('nan')
-
-
-def _stamp(t_ns: int) -> Time:
-    return Time(sec=t_ns // 1_000_000_000, nanosec=t_ns % 1_000_000_000)
-
-
-def _ns(stamp: Time) -> int:
-    return stamp.sec * 1_000_000_000 + stamp.nanosec
 
 
 def _v3(v) -> Vector3:
@@ -196,7 +189,7 @@ class SimNode(Node):
 
     # ----------------------------------------------------------------- commands
     def _on_wheels(self, msg: WheelCommand) -> None:
-        t_ns = _ns(msg.header.stamp)
+        t_ns = stamp_ns(msg.header.stamp)
         setpoint = np.asarray(msg.setpoint, dtype=float)
         if msg.mode not in (WheelCommand.MODE_TORQUE, WheelCommand.MODE_VELOCITY) or \
                 not np.all(np.isfinite(setpoint)):
@@ -211,7 +204,7 @@ class SimNode(Node):
             self._maybe_advance()
 
     def _on_steering(self, msg: SteeringCommand) -> None:
-        t_ns = _ns(msg.header.stamp)
+        t_ns = stamp_ns(msg.header.stamp)
         angle = np.asarray(msg.angle, dtype=float)
         if not np.all(np.isfinite(angle)):
             self.get_logger().warn('rejected a non-finite steering command',
@@ -283,7 +276,7 @@ class SimNode(Node):
             self.imu.record(f[0], w[0], q[0])
         self.sample_count += 1
         t_ns = self.sample_count * self.imu_period_ns
-        stamp = _stamp(t_ns)
+        stamp = time_from_ns(t_ns)
         self.wait_stamp_ns = t_ns
         self.got_wheels = self.got_steering = False
         self.last_advance_wall_s = time.monotonic()
@@ -350,7 +343,7 @@ class SimNode(Node):
         if self.sim.time_s < td.touchdown_time_s + 0.5:
             return
         msg = Touchdown()
-        msg.header.stamp = _stamp(int(round(td.touchdown_time_s * 1e9)))
+        msg.header.stamp = time_from_ns(int(round(td.touchdown_time_s * 1e9)))
         msg.release_time = td.release_time_s
         msg.touchdown_time = td.touchdown_time_s
         msg.roll, msg.pitch = td.roll_rad, td.pitch_rad
