@@ -38,6 +38,20 @@ def test_paper_drop_without_controller_keeps_its_attitude(throw):
     f = throw(scenario='drop', controller=False).figures
     assert abs(f['roll_deg_at_touchdown'] - 16.0) <= 1.0, f
     assert abs(f['pitch_deg_at_touchdown'] + 23.0) <= 1.0, f
+    # like the paper's uncontrolled drop: down on the rear-right wheel first, not on four
+    assert f['first_wheel'] == 'rear_right', f
+    assert f['wheel_contact_spread_s'] > 0.030, f
+
+
+def test_a_throw_does_not_depend_on_the_machine(throw):
+    """Lockstep on sim time: the same throw (IMU noise included, same seed) run again, with
+    the machine as busy or idle as it happens to be, gives the same numbers exactly."""
+    from agro_bringup.throw import ThrowOptions, run_throw
+    first = throw(scenario='drop').figures
+    again = run_throw(ThrowOptions(scenario='drop')).figures
+    for key in ('touchdown_time_s', 'roll_deg_at_touchdown', 'pitch_deg_at_touchdown',
+                'rate_rad_s_at_touchdown', 'peak_wheel_speed_rad_s', 'detection_delay_s'):
+        assert first[key] == again[key], (key, first[key], again[key])
 
 
 def test_freefall_is_detected_within_50_ms_of_release(throw):
