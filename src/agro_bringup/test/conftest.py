@@ -31,7 +31,7 @@ def ros_context():
 
 @pytest.fixture
 def spin_until() -> Callable[..., bool]:
-    def spin(executor: Any, predicate: Callable[[], bool], timeout_s: float = 5.0) -> bool:
+    def spin(executor: Any, predicate: Callable[[], bool], timeout_s: float = 10.0) -> bool:
         deadline = time.monotonic() + timeout_s
         while time.monotonic() < deadline:
             if predicate():

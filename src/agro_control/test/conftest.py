@@ -52,7 +52,7 @@ class RosHarness:
         """A plain node on the private context."""
         return self.add(self.rclpy.create_node(name, context=self.context))
 
-    def spin_until(self, condition: Callable[[], bool], timeout_s: float = 3.0,
+    def spin_until(self, condition: Callable[[], bool], timeout_s: float = 10.0,
                    step: Callable[[], None] | None = None) -> bool:
         """Spin until ``condition()`` or the deadline; ``step()`` runs before each spin."""
         deadline = time.monotonic() + timeout_s

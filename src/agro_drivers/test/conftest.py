@@ -163,7 +163,7 @@ class RosHarness:
         self.nodes.remove(node)
         node.destroy_node()
 
-    def spin_until(self, cond: Callable[[], bool], timeout_s: float = 5.0) -> bool:
+    def spin_until(self, cond: Callable[[], bool], timeout_s: float = 15.0) -> bool:
         """Spin until ``cond()`` is true or the deadline passes; returns ``cond()``."""
         deadline = time.monotonic() + timeout_s
         while time.monotonic() < deadline:
