@@ -12,6 +12,7 @@ sim:
     lockstep_timeout_s: 1.0
     startup_wait_s: 5.0
     seed: 0
+    imu_frame_id: imu_link              # the UM7 driver's frame_id
     imu:
       noise: true
       accel_stddev_m_s2: 0.0392         # 4e-3 g (UM7 ROS driver covariance setting)

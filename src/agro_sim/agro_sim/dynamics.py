@@ -40,21 +40,40 @@ MODE_VELOCITY = 1
 
 @dataclasses.dataclass(frozen=True)
 class ContactParams:
-    """Wheel-floor contact and actuator-loop settings of the simulator (sim.yaml)."""
+    """Wheel-floor contact and actuator-loop settings of the simulated world; the numbers
+    live in agro_bringup/config/sim.yaml (``contact.*``, see :meth:`from_config`)."""
 
-    stiffness_n_m: float = 2.5e5          # tyre + floor normal stiffness per wheel
-    damping_n_s_m: float = 2000.0         # normal damping, fully in from damping_ramp_m
-    damping_ramp_m: float = 0.001         # damping grows with penetration up to this depth
-    friction_coefficient: float = 0.9     # Coulomb friction of tyre on floor
-    friction_damping_n_s_m: float = 300.0  # slip stiffness below the Coulomb limit
-    wheel_velocity_gain_nm_s_rad: float = 1.0  # the ODrive velocity loop (P) in velocity mode
-    servo_position_gain_1_s: float = 200.0 # servo position loop near the target
+    stiffness_n_m: float                 # tyre + floor normal stiffness per wheel
+    damping_n_s_m: float                 # normal damping, fully in from damping_ramp_m
+    damping_ramp_m: float                # damping grows with penetration up to this depth
+    friction_coefficient: float          # Coulomb friction of tyre on floor
+    friction_damping_n_s_m: float        # slip damping below the Coulomb limit
+    wheel_velocity_gain_nm_s_rad: float  # the ODrive velocity loop (P) in velocity mode
+    servo_position_gain_1_s: float       # servo position loop near the target
 
     def __post_init__(self) -> None:
         for f in dataclasses.fields(self):
             v = getattr(self, f.name)
             if not np.isfinite(v) or v < 0:
                 raise ValueError(f'contact parameter {f.name} must be >= 0, got {v}')
+
+    @classmethod
+    def from_mapping(cls, values: dict) -> 'ContactParams':
+        """From ``{'contact.name': value}`` or ``{'name': value}`` (other keys ignored)."""
+        names = [f.name for f in dataclasses.fields(cls)]
+        flat = {k.split('.', 1)[1] if k.startswith('contact.') else k: v
+                for k, v in values.items()}
+        missing = [n for n in names if n not in flat]
+        if missing:
+            raise ValueError(f'contact parameters missing: {missing}')
+        return cls(**{n: float(flat[n]) for n in names})
+
+    @classmethod
+    def from_config(cls) -> 'ContactParams':
+        """The ``contact.*`` values of the sim section of agro_bringup/config/sim.yaml."""
+        from agro_control.robot_model import node_defaults
+        return cls.from_mapping({k: v for k, v in node_defaults('sim.yaml', 'sim').items()
+                                 if k.startswith('contact.')})
 
 
 _LEVI_CIVITA = np.zeros((3, 3, 3))
@@ -157,7 +176,7 @@ class Dynamics:
     def __init__(self, robot: RobotParams, contact: Optional[ContactParams] = None,
                  terrain: Optional[Terrain] = None) -> None:
         self.robot = robot
-        self.contact = contact or ContactParams()
+        self.contact = contact or ContactParams.from_config()
         self.terrain = terrain or Terrain()
         self.m_base_kg = robot.base_mass_kg
         self.m_wheel_kg = robot.wheel_module_mass_kg

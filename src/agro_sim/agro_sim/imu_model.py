@@ -1,40 +1,62 @@
 """A UM7-like IMU on the base (no ROS imports): white noise, constant bias and latency
 on the true specific force, body rate and orientation.
 
-Default noise levels follow the public UM7 ROS driver's covariance settings (accel
-4e-3 g, gyro 0.06 deg/s; hardware.md); orientation noise is small because the UM7's EKF
-smooths it. All are parameters of the sim node.
+The noise levels in sim.yaml follow the public UM7 ROS driver's covariance settings
+(accel 4e-3 g, gyro 0.06 deg/s; hardware.md); orientation noise is small because the
+UM7's EKF smooths it. All are parameters of the sim node.
 """
 from __future__ import annotations
 
 import collections
 import dataclasses
-import math
 from typing import Deque, Optional
 
 import numpy as np
 
-from agro_control.robot_model import STANDARD_GRAVITY_M_S2
 from agro_control.rotations import quat_multiply
 
 
 @dataclasses.dataclass(frozen=True)
 class ImuNoise:
-    """IMU error model (standard deviations of white noise, constant biases, latency)."""
+    """IMU error model: standard deviations of white noise, constant biases, latency. The
+    numbers live in agro_bringup/config/sim.yaml (``imu.*``, see :meth:`from_config`)."""
 
-    enabled: bool = True
-    accel_stddev_m_s2: float = 4e-3 * STANDARD_GRAVITY_M_S2
-    gyro_stddev_rad_s: float = math.radians(0.06)
-    orientation_stddev_rad: float = math.radians(0.05)
-    accel_bias_m_s2: tuple[float, float, float] = (0.0, 0.0, 0.0)
-    gyro_bias_rad_s: tuple[float, float, float] = (0.0, 0.0, 0.0)
-    latency_s: float = 0.0
+    enabled: bool
+    accel_stddev_m_s2: float
+    gyro_stddev_rad_s: float
+    orientation_stddev_rad: float
+    accel_bias_m_s2: tuple[float, float, float]
+    gyro_bias_rad_s: tuple[float, float, float]
+    latency_s: float
 
     def __post_init__(self) -> None:
         for name in ('accel_stddev_m_s2', 'gyro_stddev_rad_s', 'orientation_stddev_rad',
                      'latency_s'):
             if getattr(self, name) < 0:
                 raise ValueError(f'IMU {name} must be >= 0')
+        if len(self.accel_bias_m_s2) != 3 or len(self.gyro_bias_rad_s) != 3:
+            raise ValueError('IMU biases must be three numbers each')
+
+    @classmethod
+    def from_mapping(cls, values: dict) -> 'ImuNoise':
+        """From ``{'imu.noise': .., 'imu.accel_stddev_m_s2': .., ...}`` (other keys ignored)."""
+        v = {k.split('.', 1)[1]: x for k, x in values.items() if k.startswith('imu.')}
+        try:
+            return cls(enabled=bool(v['noise']),
+                       accel_stddev_m_s2=float(v['accel_stddev_m_s2']),
+                       gyro_stddev_rad_s=float(v['gyro_stddev_rad_s']),
+                       orientation_stddev_rad=float(v['orientation_stddev_rad']),
+                       accel_bias_m_s2=tuple(float(x) for x in v['accel_bias_m_s2']),
+                       gyro_bias_rad_s=tuple(float(x) for x in v['gyro_bias_rad_s']),
+                       latency_s=float(v['latency_s']))
+        except KeyError as exc:
+            raise ValueError(f'IMU parameter imu.{exc.args[0]} missing') from None
+
+    @classmethod
+    def from_config(cls) -> 'ImuNoise':
+        """The ``imu.*`` values of the sim section of agro_bringup/config/sim.yaml."""
+        from agro_control.robot_model import node_defaults
+        return cls.from_mapping(node_defaults('sim.yaml', 'sim'))
 
 
 @dataclasses.dataclass

@@ -30,7 +30,7 @@ from std_srvs.srv import Trigger
 
 from agro_control import interfaces as io
 from agro_control.msg_conv import stamp_ns, time_from_ns
-from agro_control.robot_model import WHEEL_NAMES
+from agro_control.robot_model import WHEEL_NAMES, node_defaults
 from agro_control.ros_params import declare_robot_parameters
 from agro_msgs.msg import SteeringCommand, Touchdown, WheelCommand
 from agro_sim.dynamics import ContactParams
@@ -64,8 +64,7 @@ class SimNode(Node):
             pitch_rate_deg_s=given('pitch_rate_deg_s'),
             forward_speed_m_s=given('forward_speed_m_s'), hold_time_s=given('hold_time_s'))
         self.scenario = scenario
-        contact = ContactParams(**{k[len('contact.'):]: v for k, v in p.items()
-                                   if k.startswith('contact.')})
+        contact = ContactParams.from_mapping(p)
         self.sim = Simulation(robot, [scenario], contact, p['physics_rate_hz'])
         ratio = p['physics_rate_hz'] / p['imu_rate_hz']
         if abs(ratio - round(ratio)) > 1e-9 or ratio < 1:
@@ -73,12 +72,7 @@ class SimNode(Node):
         self.substeps = int(round(ratio))
         self.imu_period_ns = int(round(1e9 / p['imu_rate_hz']))
         self.joint_every = max(1, int(round(p['imu_rate_hz'] / p['joint_state_rate_hz'])))
-        noise = ImuNoise(
-            enabled=p['imu.noise'], accel_stddev_m_s2=p['imu.accel_stddev_m_s2'],
-            gyro_stddev_rad_s=p['imu.gyro_stddev_rad_s'],
-            orientation_stddev_rad=p['imu.orientation_stddev_rad'],
-            accel_bias_m_s2=tuple(p['imu.accel_bias_m_s2']),
-            gyro_bias_rad_s=tuple(p['imu.gyro_bias_rad_s']), latency_s=p['imu.latency_s'])
+        noise = ImuNoise.from_mapping(p)
         self.imu = ImuModel(noise, self.sim.dt_s, seed=p['seed'])
         self.imu.record(*[a[0] for a in self.sim.imu_truth()])
         self.params = p
@@ -126,55 +120,56 @@ class SimNode(Node):
                 d.floating_point_range = [FloatingPointRange(from_value=lo, to_value=hi)]
             return d
 
-        c = ContactParams()
-        n = ImuNoise()
-        table = [
-            ('scenario', 'drop', desc(f"scenario name: {', '.join(scenario_names())}")),
-            ('from_driving', False, desc('start with the steering at 0 (driving) instead of '
-                                         'the freefall configuration')),
-            ('height_m', NAN, desc('override: lowest point above the floor at release [m] '
-                                   '(ledge height for ground scenarios); NaN keeps it')),
-            ('roll_deg', NAN, desc('override: roll at release [deg]; NaN keeps it')),
-            ('pitch_deg', NAN, desc('override: pitch at release [deg]; NaN keeps it')),
-            ('roll_rate_deg_s', NAN, desc('override: body roll rate at release [deg/s]')),
-            ('pitch_rate_deg_s', NAN, desc('override: body pitch rate at release [deg/s]')),
-            ('forward_speed_m_s', NAN, desc('override: forward speed [m/s]')),
-            ('hold_time_s', NAN, desc('override: time held still before release [s]')),
-            ('physics_rate_hz', 1000.0, desc('integration rate [Hz], 1000 or more',
-                                             1000.0, 100000.0)),
-            ('imu_rate_hz', 200.0, desc('IMU publish rate [Hz] (UM7 broadcasts up to 255)',
-                                        1.0, 1000.0)),
-            ('joint_state_rate_hz', 100.0, desc('/wheels/state and /steering/state rate [Hz]',
-                                                1.0, 1000.0)),
-            ('real_time_factor', 0.0, desc('0: as fast as the graph allows; else sim time per '
-                                           'wall time', 0.0, 1000.0)),
-            ('lockstep', True, desc('wait for the commands answering each IMU sample')),
-            ('lockstep_timeout_s', 1.0, desc('wall time to wait for an answer [s]',
-                                             0.001, 60.0)),
-            ('startup_wait_s', 5.0, desc('wall time to wait for command publishers [s]',
-                                         0.0, 60.0)),
-            ('seed', 0, ParameterDescriptor(description='random seed of the IMU noise',
-                                            read_only=True)),
-            ('imu_frame_id', io.IMU_FRAME, desc('frame_id of /imu/data')),
-            ('imu.noise', n.enabled, desc('add IMU noise and bias')),
-            ('imu.accel_stddev_m_s2', n.accel_stddev_m_s2, desc('accel noise [m/s^2]')),
-            ('imu.gyro_stddev_rad_s', n.gyro_stddev_rad_s, desc('gyro noise [rad/s]')),
-            ('imu.orientation_stddev_rad', n.orientation_stddev_rad,
-             desc('orientation noise [rad]')),
-            ('imu.accel_bias_m_s2', list(n.accel_bias_m_s2), desc('accel bias [m/s^2]')),
-            ('imu.gyro_bias_rad_s', list(n.gyro_bias_rad_s), desc('gyro bias [rad/s]')),
-            ('imu.latency_s', n.latency_s, desc('IMU latency [s]', 0.0, 1.0)),
-            ('contact.stiffness_n_m', c.stiffness_n_m, desc('tyre+floor stiffness [N/m]')),
-            ('contact.damping_n_s_m', c.damping_n_s_m, desc('tyre+floor damping [N s/m]')),
-            ('contact.damping_ramp_m', c.damping_ramp_m, desc('damping full from [m]')),
-            ('contact.friction_coefficient', c.friction_coefficient, desc('tyre friction [-]')),
-            ('contact.friction_damping_n_s_m', c.friction_damping_n_s_m,
-             desc('slip damping below the friction limit [N s/m]')),
-            ('contact.wheel_velocity_gain_nm_s_rad', c.wheel_velocity_gain_nm_s_rad,
-             desc('ODrive velocity-loop gain [N m s/rad]')),
-            ('contact.servo_position_gain_1_s', c.servo_position_gain_1_s,
-             desc('steering servo position gain [1/s]')),
+        overrides = [  # "keep the scenario's value" markers, not physical numbers
+            ('height_m', desc('override: lowest point above the floor at release [m] '
+                              '(ledge height for ground scenarios); NaN keeps it')),
+            ('roll_deg', desc('override: roll at release [deg]; NaN keeps it')),
+            ('pitch_deg', desc('override: pitch at release [deg]; NaN keeps it')),
+            ('roll_rate_deg_s', desc('override: body roll rate at release [deg/s]')),
+            ('pitch_rate_deg_s', desc('override: body pitch rate at release [deg/s]')),
+            ('forward_speed_m_s', desc('override: forward speed [m/s]')),
+            ('hold_time_s', desc('override: time held still before release [s]')),
         ]
+        from_file = [  # defaults: agro_bringup/config/sim.yaml, the one home of these numbers
+            ('scenario', desc(f"scenario name: {', '.join(scenario_names())}")),
+            ('from_driving', desc('start with the steering at 0 (driving) instead of the '
+                                  'freefall configuration')),
+            ('physics_rate_hz', desc('integration rate [Hz], 1000 or more', 1000.0, 100000.0)),
+            ('imu_rate_hz', desc('IMU publish rate [Hz] (UM7 broadcasts up to 255)',
+                                 1.0, 1000.0)),
+            ('joint_state_rate_hz', desc('/wheels/state and /steering/state rate [Hz]',
+                                         1.0, 1000.0)),
+            ('real_time_factor', desc('0: as fast as the graph allows; else sim time per '
+                                      'wall time', 0.0, 1000.0)),
+            ('lockstep', desc('wait for the commands answering each IMU sample')),
+            ('lockstep_timeout_s', desc('wall time to wait for an answer [s]', 0.001, 60.0)),
+            ('startup_wait_s', desc('wall time to wait for command publishers [s]',
+                                    0.0, 60.0)),
+            ('seed', desc('random seed of the IMU noise')),
+            ('imu_frame_id', desc('frame_id of /imu/data')),
+            ('imu.noise', desc('add IMU noise and bias')),
+            ('imu.accel_stddev_m_s2', desc('accel noise [m/s^2]')),
+            ('imu.gyro_stddev_rad_s', desc('gyro noise [rad/s]')),
+            ('imu.orientation_stddev_rad', desc('orientation noise [rad]')),
+            ('imu.accel_bias_m_s2', desc('accel bias [m/s^2]')),
+            ('imu.gyro_bias_rad_s', desc('gyro bias [rad/s]')),
+            ('imu.latency_s', desc('IMU latency [s]', 0.0, 1.0)),
+            ('contact.stiffness_n_m', desc('tyre+floor stiffness [N/m]')),
+            ('contact.damping_n_s_m', desc('tyre+floor damping [N s/m]')),
+            ('contact.damping_ramp_m', desc('damping fully in from this penetration [m]')),
+            ('contact.friction_coefficient', desc('tyre friction [-]')),
+            ('contact.friction_damping_n_s_m', desc('slip damping below the friction limit '
+                                                    '[N s/m]')),
+            ('contact.wheel_velocity_gain_nm_s_rad', desc('ODrive velocity-loop gain '
+                                                          '[N m s/rad]')),
+            ('contact.servo_position_gain_1_s', desc('steering servo position gain [1/s]')),
+        ]
+        defaults = node_defaults('sim.yaml', 'sim')
+        missing = [name for name, _ in from_file if name not in defaults]
+        if missing:
+            raise KeyError(f'sim.yaml: sim.ros__parameters lacks {missing}')
+        table = [(name, NAN, d) for name, d in overrides] + [
+            (name, defaults[name], d) for name, d in from_file]
         return {name: self.declare_parameter(name, default, d).value
                 for name, default, d in table}
 
