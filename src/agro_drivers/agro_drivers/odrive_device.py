@@ -1,0 +1,263 @@
+"""One ODrive board on a serial link (no ROS imports): start-up sequence, setpoints,
+watchdog feeding, feedback polling, error words and the safe state. The odrive_driver
+node is a thin layer over it."""
+from __future__ import annotations
+
+import dataclasses
+import threading
+import time
+from typing import Any, Callable, Optional
+
+from agro_drivers import odrive_codec as codec
+from agro_drivers.serial_link import Logger, SerialLink
+
+FEED_FRACTION = 0.25               # feed the watchdog after a quarter of its timeout
+LOG_THROTTLE_S = 1.0
+QUEUE_MAX = 100
+AXES = tuple(range(codec.NUM_AXES))
+
+
+@dataclasses.dataclass(frozen=True)
+class OdriveConfig:
+    """Timing of the worker (all seconds)."""
+
+    watchdog_timeout_s: float
+    feedback_period_s: float
+    error_check_period_s: float
+    reply_timeout_s: float
+    command_timeout_s: float
+
+
+@dataclasses.dataclass
+class AxisFeedback:
+    """One ``f`` reply in motor units."""
+
+    position_turns: float
+    velocity_turns_s: float
+
+
+class OdriveDevice:
+    """Worker-thread side of one board (no ROS).
+
+    ``emit_state(stamp, feedback_per_axis)`` gets each complete feedback poll;
+    ``now()`` stamps it.
+    """
+
+    def __init__(self, link: SerialLink, config: OdriveConfig, logger: Logger,
+                 now: Callable[[], Any],
+                 emit_state: Callable[[Any, list[AxisFeedback]], None]) -> None:
+        self.link = link
+        self.config = config
+        self._log = logger
+        self._now = now
+        self._emit_state = emit_state
+        self._lines = codec.LineBuffer()
+        self._buffered: list[str] = []
+        self._lock = threading.Lock()
+        self._wake = threading.Event()
+        self._pending: Optional[list[str]] = None
+        self._initialised_generation = 0
+        mono = time.monotonic()
+        self._last_feed = mono
+        self._last_command = mono
+        self._stale_zeroed = True
+        self._next_poll = mono
+        self._next_error_check = mono
+        self.fault = False
+        self.fault_reason = ''
+        self.error_words: dict[str, int] = {}
+        self.reply_timeouts = 0
+        self.bad_replies = 0
+        self.device_messages = 0
+        self.polls = 0
+        self.sent_setpoints = 0
+        self.watchdog_feeds = 0
+
+    # --- node thread -----------------------------------------------------------------------
+    def submit(self, lines: list[str]) -> None:
+        """Hand the latest setpoint lines (one per axis) to the worker; the newest wins."""
+        with self._lock:
+            self._pending = lines
+        self._wake.set()
+
+    def stop_wait(self) -> None:
+        """Wake the worker (so it notices a stop request)."""
+        self._wake.set()
+
+    # --- worker thread -------------------------------------------------------------------
+    def step(self) -> None:
+        """One loop turn."""
+        link = self.link
+        if not link.is_open:
+            link.poll_open()
+            if not link.is_open:
+                time.sleep(self.config.reply_timeout_s)
+                return
+        if link.generation != self._initialised_generation:
+            self._initialised_generation = link.generation
+            self._lines.clear()
+            self._buffered.clear()
+            link.reset_input()
+            self.initialise()
+        now = time.monotonic()
+        wait_s = min(self._next_poll, self._next_error_check,
+                     self._last_feed + FEED_FRACTION * self.config.watchdog_timeout_s) - now
+        if wait_s > 0:
+            self._wake.wait(wait_s)
+        self._wake.clear()
+        with self._lock:
+            lines, self._pending = self._pending, None
+        now = time.monotonic()
+        if lines is not None:
+            self._last_command = now
+            self._stale_zeroed = False
+            if self.fault:
+                lines = [codec.torque_command(a, 0.0) for a in AXES]
+            self._send(''.join(lines))
+            self.sent_setpoints += 1
+        elif not self._stale_zeroed and now - self._last_command > self.config.command_timeout_s:
+            self._stale_zeroed = True
+            self._log.warning(f'no wheel command for {self.config.command_timeout_s:g} s: '
+                              'zero torque')
+            self._send(''.join(codec.torque_command(a, 0.0) for a in AXES))
+        elif now - self._last_feed > FEED_FRACTION * self.config.watchdog_timeout_s:
+            self._send(''.join(codec.watchdog_feed(a) for a in AXES))
+            self.watchdog_feeds += 1
+        if now >= self._next_poll:
+            self._next_poll = max(self._next_poll + self.config.feedback_period_s, now)
+            self._poll_feedback()
+        if now >= self._next_error_check:
+            self._next_error_check = now + self.config.error_check_period_s
+            self.check_errors()
+
+    def _send(self, text: str, feeds_watchdog: bool = True) -> bool:
+        """Write lines; ``feeds_watchdog``: they hold a setpoint or ``u`` (``f``/``r``/``w``
+        do not feed the ODrive watchdog)."""
+        ok = self.link.write(text.encode('ascii'))
+        if ok and feeds_watchdog:
+            self._last_feed = time.monotonic()
+        return ok
+
+    def _take_unsolicited(self) -> None:
+        for line in self._buffered:
+            self._device_message(line)
+        self._buffered.clear()
+
+    def _device_message(self, line: str) -> None:
+        if not line.strip():
+            return
+        self.device_messages += 1
+        self._log.warning(f'ODrive says {line.strip()!r} (reply to no query; a rejected '
+                          'write?)')
+
+    def query(self, request: str) -> Optional[str]:
+        """Send ``request`` and return its one-line reply, or None after the timeout."""
+        self._take_unsolicited()
+        if not self._send(request, feeds_watchdog=False):
+            return None
+        deadline = time.monotonic() + self.config.reply_timeout_s
+        while time.monotonic() < deadline:
+            data = self.link.read()
+            if not self.link.is_open:
+                return None
+            if data:
+                self._buffered += self._lines.feed(data)
+            while self._buffered:
+                line = self._buffered.pop(0)
+                if codec.is_error_reply(line):
+                    self._device_message(line)
+                    if request.startswith('r '):
+                        return None     # probably this read's answer ("invalid property")
+                    continue            # a late answer to an earlier write
+
+                return line
+        self.reply_timeouts += 1
+        self._log.warning(f'ODrive: no reply to {request.strip()!r} in '
+                          f'{self.config.reply_timeout_s:g} s')
+        return None
+
+    def initialise(self) -> None:
+        """On every (re)connect: clear a watchdog-only error, arm the watchdog, zero
+        torque, request closed-loop control."""
+        words = self.read_errors()
+        if words is not None and any(words.values()):
+            axis_keys = {codec.axis_path(a, 'error') for a in AXES}
+            only_watchdog = all((v & ~codec.WATCHDOG_TIMER_EXPIRED) == 0 if k in axis_keys
+                                else v == 0 for k, v in words.items())
+            if only_watchdog:
+                self._log.info('ODrive: clearing a watchdog-expired error left from before')
+                self._send('sc' + codec.LINE_END, feeds_watchdog=False)
+        text = ''
+        for a in AXES:
+            text += codec.write_request(codec.axis_path(a, 'config.watchdog_timeout'),
+                                        float(self.config.watchdog_timeout_s))
+            text += codec.watchdog_feed(a)
+            text += codec.write_request(codec.axis_path(a, 'config.enable_watchdog'), True)
+            text += codec.torque_command(a, 0.0)
+            text += codec.write_request(codec.axis_path(a, 'requested_state'),
+                                        codec.AXIS_STATE_CLOSED_LOOP_CONTROL)
+        self._send(text)
+        self.fault = False
+        self.fault_reason = ''
+        self._next_error_check = time.monotonic() + self.config.error_check_period_s
+        self._log.info(f'ODrive on {self.link.port}: watchdog {self.config.watchdog_timeout_s:g}'
+                       ' s, closed loop requested')
+
+    def read_errors(self) -> Optional[dict[str, int]]:
+        """All error words of both axes (None if the board does not answer)."""
+        words: dict[str, int] = {}
+        for a in AXES:
+            for path in codec.ERROR_PATHS:
+                full = codec.axis_path(a, path)
+                reply = self.query(codec.read_request(full))
+                if reply is None:
+                    return None
+                try:
+                    words[full] = codec.parse_int_reply(reply)
+                except ValueError:
+                    self.bad_replies += 1
+                    self._log.warning(f'ODrive: bad reply {reply!r} to r {full}')
+                    return None
+        return words
+
+    def check_errors(self) -> None:
+        """Read the error words; on any error go to the safe state; recover once clear."""
+        words = self.read_errors()
+        if words is None:
+            return
+        self.error_words = words
+        bad = {k: v for k, v in words.items() if v}
+        if bad and not self.fault:
+            self.fault = True
+            self.fault_reason = ', '.join(f'{k}=0x{v:X}' for k, v in bad.items())
+            self._log.error(f'ODrive error ({self.fault_reason}): zero torque, axes IDLE')
+            self.safe_state()
+        elif not bad and self.fault:
+            self._log.info('ODrive errors cleared: closed loop again')
+            self.initialise()
+
+    def safe_state(self) -> None:
+        """Zero torque and IDLE on both axes."""
+        self._send(''.join(codec.torque_command(a, 0.0) + codec.write_request(
+            codec.axis_path(a, 'requested_state'), codec.AXIS_STATE_IDLE) for a in AXES))
+
+    def _poll_feedback(self) -> None:
+        feedback: list[AxisFeedback] = []
+        for a in AXES:
+            reply = self.query(codec.feedback_request(a))
+            if reply is None:
+                return
+            try:
+                pos, vel = codec.parse_feedback(reply)
+            except ValueError:
+                self.bad_replies += 1
+                self._log.warning(f'ODrive: bad feedback reply {reply!r}')
+                return
+            feedback.append(AxisFeedback(pos, vel))
+        self.polls += 1
+        self._emit_state(self._now(), feedback)
+
+    def shutdown(self) -> None:
+        """Zero torque and request IDLE (call with the worker stopped)."""
+        if self.link.is_open:
+            self.safe_state()
