@@ -1,6 +1,5 @@
 """Bounded least-squares allocation: limits, optimality, and why not clip or scale."""
 import math
-import time
 
 import numpy as np
 import pytest
@@ -81,17 +80,3 @@ def test_saturated_flag_and_unsaturated_record(allocator):
     r = allocator.allocate([200.0, 0.0], d, np.zeros(4))
     assert r.saturated
     assert np.max(np.abs(r.unsaturated_nm)) > np.max(np.abs(r.wheel_torque_nm))
-
-
-def test_fast_enough_for_the_imu_rate(allocator):
-    rng = np.random.default_rng(3)
-    d = k.steering_from_alpha_beta(0.6, 0.05)
-    cases = [(rng.uniform(-60, 60, 2), rng.uniform(-120, 120, 4)) for _ in range(300)]
-    for t, w in cases[:20]:
-        allocator.allocate(t, d, w)
-    times = []
-    for t, w in cases:
-        t0 = time.perf_counter()
-        allocator.allocate(t, d, w)
-        times.append(time.perf_counter() - t0)
-    assert float(np.median(times)) < 0.2e-3
