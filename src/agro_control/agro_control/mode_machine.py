@@ -37,6 +37,30 @@ from typing import Any, Mapping, Optional, Sequence
 from agro_control.robot_model import STANDARD_GRAVITY_M_S2
 
 _TIME_EPS_S = 1e-9
+
+
+class _Hold:
+    """How long a condition has held on consecutive samples (a debounce timer)."""
+
+    def __init__(self) -> None:
+        self.since_s: Optional[float] = None
+
+    def update(self, holds: bool, time_s: float) -> float:
+        """Feed one sample; returns how long the condition has held [s] (-1 if it does not)."""
+        if not holds:
+            self.since_s = None
+            return -1.0
+        if self.since_s is None:
+            self.since_s = time_s
+        return time_s - self.since_s
+
+    def reset(self) -> None:
+        """Forget the run."""
+        self.since_s = None
+
+
+def _held(held_s: float, needed_s: float) -> bool:
+    return held_s >= 0.0 and held_s >= needed_s - _TIME_EPS_S
 """Slack on debounce comparisons against sample-time round-off [s]."""
 
 
@@ -98,9 +122,9 @@ class ModeMachine:
         self.state = ModeState.GROUND
         self.armed = bool(armed)
         self.reason = 'armed on start' if armed else 'started disarmed'
-        self._below_since_s: Optional[float] = None
-        self._contact_since_s: Optional[float] = None
-        self._settled_since_s: Optional[float] = None
+        self._below = _Hold()
+        self._contact = _Hold()
+        self._settled = _Hold()
 
     # -- IMU samples ---------------------------------------------------------------------
     def update(self, time_s: float, specific_force_m_s2: Sequence[float],
@@ -111,44 +135,30 @@ class ModeMachine:
         fx, fy, fz = (float(v) for v in specific_force_m_s2)
         f = math.sqrt(fx * fx + fy * fy + fz * fz)
         if self.state == ModeState.GROUND:
-            if f < c.freefall_threshold_m_s2:
-                if self._below_since_s is None:
-                    self._below_since_s = time_s
-                below = time_s - self._below_since_s
-                if self.armed and below >= c.freefall_debounce_s - _TIME_EPS_S:
-                    return self._go(time_s, ModeState.FREEFALL,
-                                    f'freefall: |f| < {c.freefall_threshold_m_s2:g} m/s^2 '
-                                    f'for {below * 1e3:.0f} ms')
-            else:
-                self._below_since_s = None
+            below = self._below.update(f < c.freefall_threshold_m_s2, time_s)
+            if self.armed and _held(below, c.freefall_debounce_s):
+                return self._go(time_s, ModeState.FREEFALL,
+                                f'freefall: |f| < {c.freefall_threshold_m_s2:g} m/s^2 '
+                                f'for {below * 1e3:.0f} ms')
         elif self.state == ModeState.FREEFALL:
             if f > c.impact_threshold_m_s2:
                 return self._go(time_s, ModeState.LANDING,
                                 f'impact: |f| = {f:.1f} m/s^2 > {c.impact_threshold_m_s2:g}')
-            if f > c.contact_threshold_m_s2:
-                if self._contact_since_s is None:
-                    self._contact_since_s = time_s
-                held = time_s - self._contact_since_s
-                if held >= c.contact_debounce_s - _TIME_EPS_S:
-                    return self._go(time_s, ModeState.LANDING,
-                                    f'ground contact: |f| > {c.contact_threshold_m_s2:g} m/s^2 '
-                                    f'for {held * 1e3:.0f} ms')
-            else:
-                self._contact_since_s = None
+            held = self._contact.update(f > c.contact_threshold_m_s2, time_s)
+            if _held(held, c.contact_debounce_s):
+                return self._go(time_s, ModeState.LANDING,
+                                f'ground contact: |f| > {c.contact_threshold_m_s2:g} m/s^2 '
+                                f'for {held * 1e3:.0f} ms')
         elif self.state == ModeState.LANDING:
             wx, wy, wz = (float(v) for v in angular_velocity_rad_s)
             rate = math.sqrt(wx * wx + wy * wy + wz * wz)
-            if rate < c.settle_rate_rad_s and \
-                    abs(f - STANDARD_GRAVITY_M_S2) < c.settle_accel_tolerance_m_s2:
-                if self._settled_since_s is None:
-                    self._settled_since_s = time_s
-                held = time_s - self._settled_since_s
-                if held >= c.settle_time_s - _TIME_EPS_S:
-                    return self._go(time_s, ModeState.GROUND,
-                                    f'settled: |omega| < {c.settle_rate_rad_s:g} rad/s '
-                                    f'for {held * 1e3:.0f} ms')
-            else:
-                self._settled_since_s = None
+            calm = (rate < c.settle_rate_rad_s
+                    and abs(f - STANDARD_GRAVITY_M_S2) < c.settle_accel_tolerance_m_s2)
+            held = self._settled.update(calm, time_s)
+            if _held(held, c.settle_time_s):
+                return self._go(time_s, ModeState.GROUND,
+                                f'settled: |omega| < {c.settle_rate_rad_s:g} rad/s '
+                                f'for {held * 1e3:.0f} ms')
         return None
 
     # -- events --------------------------------------------------------------------------
@@ -195,7 +205,7 @@ class ModeMachine:
         if armed is not None:
             self.armed = armed
         self.reason = reason
-        self._below_since_s = None
-        self._contact_since_s = None
-        self._settled_since_s = None
+        self._below.reset()
+        self._contact.reset()
+        self._settled.reset()
         return Transition(time_s, previous, state, self.armed, reason)
