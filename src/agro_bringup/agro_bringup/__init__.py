@@ -1,1 +1,2 @@
-"""AGRO bringup: parameters, launch files, the in-process graph, recorder and the agro command-line tools."""
+"""AGRO bringup: parameters, launch files, the in-process graph, recorder and the agro
+command-line tools."""

@@ -10,16 +10,16 @@ from typing import Any, Callable, Optional
 
 from geometry_msgs.msg import Twist
 from rclpy.node import Node
-from sensor_msgs.msg import Imu, JointState
 
 from agro_bringup.graph import GraphRunner
-from agro_bringup.metrics import SeriesBuilder, ThrowSeries, compute_figures
+from agro_bringup.metrics import (MODE_NAMES, SERIES_TOPICS, SeriesBuilder, ThrowSeries,
+                                  compute_figures)
+from agro_bringup.msgdefs import message_class
+from agro_bringup.recorder_node import TOPIC_TABLE
 from agro_control import interfaces as io
-from agro_msgs.msg import AttitudeControllerState, Mode, Touchdown, WheelCommand
+from agro_msgs.msg import Touchdown
 from agro_sim.scenarios import Scenario, get_scenario, with_overrides
 
-MODE_NAMES = {Mode.GROUND: 'GROUND', Mode.FREEFALL: 'FREEFALL', Mode.LANDING: 'LANDING',
-              Mode.FAULT: 'FAULT'}
 
 
 @dataclasses.dataclass(frozen=True)
@@ -77,13 +77,6 @@ class Operator:
 class Collector:
     """Everything the figures and plots need, straight from the topics into a series."""
 
-    TOPICS = {io.IMU_TOPIC: (Imu, io.SENSOR_QOS),
-              io.WHEEL_COMMAND_TOPIC: (WheelCommand, io.COMMAND_QOS),
-              io.ATTITUDE_STATE_TOPIC: (AttitudeControllerState, io.COMMAND_QOS),
-              io.WHEEL_STATE_TOPIC: (JointState, io.SENSOR_QOS),
-              io.MODE_TOPIC: (Mode, io.LATCHED_QOS),
-              io.SIM_TOUCHDOWN_TOPIC: (Touchdown, io.EVENT_QOS)}
-
     def __init__(self, node: Node) -> None:
         self.node = node
         self.builder = SeriesBuilder()
@@ -91,8 +84,9 @@ class Collector:
         self.touchdown: Optional[Touchdown] = None
         self.first_contact_s: Optional[float] = None
         self.sim_time_s = 0.0
-        for topic, (msg_type, qos) in self.TOPICS.items():
-            node.create_subscription(msg_type, topic, self._handler(topic), qos)
+        for topic in SERIES_TOPICS:       # typed and QoS'd like the recorder does
+            type_name, qos = TOPIC_TABLE[topic]
+            node.create_subscription(message_class(type_name), topic, self._handler(topic), qos)
 
     def _handler(self, topic: str) -> Callable[[Any], None]:
         def on_message(msg: Any) -> None:

@@ -353,8 +353,9 @@ class SimNode(Node):
         self.touchdown_published = True
         self.get_logger().info(
             f'touchdown at {td.touchdown_time_s:.3f} s '
-            f'({td.touchdown_time_s - td.release_time_s:.3f} s after release): roll {math.degrees(td.roll_rad):.2f} deg, pitch '
-            f'{math.degrees(td.pitch_rad):.2f} deg, first wheel {td.first_wheel_name}')
+            f'({td.touchdown_time_s - td.release_time_s:.3f} s after release): '
+            f'roll {math.degrees(td.roll_rad):.2f} deg, pitch {math.degrees(td.pitch_rad):.2f} '
+            f'deg, first wheel {td.first_wheel_name}')
 
 
 def main(args=None) -> None:
