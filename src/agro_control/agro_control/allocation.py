@@ -95,9 +95,16 @@ def solve_box_qp(hessian: Sequence[Sequence[float]], linear: Sequence[float],
     c = [float(v) for v in linear]
     lo = [float(v) for v in lower]
     hi = [float(v) for v in upper]
+    x0 = None if start is None else [float(v) for v in start]
+    x, iterations = _box_qp(h, c, lo, hi, x0, tol)
+    return np.array(x), iterations
+
+
+def _box_qp(h: list[list[float]], c: list[float], lo: list[float], hi: list[float],
+            start: Optional[list[float]], tol: float) -> tuple[list[float], int]:
+    """:func:`solve_box_qp` on plain float lists (the allocator's hot path)."""
     n = len(c)
-    x0 = [0.5 * (lo[i] + hi[i]) for i in range(n)] if start is None else \
-        [float(v) for v in start]
+    x0 = [0.5 * (lo[i] + hi[i]) for i in range(n)] if start is None else start
     x = [min(max(x0[i], lo[i]), hi[i]) for i in range(n)]
     work = [0] * n  # -1 fixed at lower, +1 fixed at upper, 0 free
     iterations = 0
@@ -139,9 +146,9 @@ def solve_box_qp(hessian: Sequence[Sequence[float]], linear: Sequence[float],
                 if mult < worst_mult:
                     worst, worst_mult = i, mult
         if worst < 0:
-            return np.array(x), iterations
+            return x, iterations
         work[worst] = 0
-    return np.clip(np.array(x), lo, hi), iterations
+    return [min(max(x[i], lo[i]), hi[i]) for i in range(n)], iterations
 
 
 @dataclasses.dataclass(frozen=True)
@@ -188,7 +195,9 @@ class TorqueAllocator:
                  wheel_speed_rad_s: Sequence[float]) -> AllocationResult:
         """Wheel torques for the commanded base torque (tau_x, tau_y) [N m] at the given
         steering angles [rad] and wheel speeds [rad/s]."""
-        tx, ty = (float(v) for v in np.asarray(torque_nm, dtype=float).reshape(2))
+        if len(torque_nm) != 2:
+            raise ValueError(f'expected (tau_x, tau_y), got {len(torque_nm)} values')
+        tx, ty = float(torque_nm[0]), float(torque_nm[1])
         w = as_array(wheel_speed_rad_s).tolist()
         delta = as_array(steering_rad).tolist()
         row_x = [math.sin(d) for d in delta]   # rows of B(delta)
@@ -207,8 +216,8 @@ class TorqueAllocator:
                     for j in range(4)] for i in range(4)]
         linear = [-(row_x[i] * tx + row_y[i] * ty + eps * pref[i]) for i in range(4)]
         start = self._last if self._last is not None else pref
-        tau, iterations = solve_box_qp(hessian, linear, lower, upper, start)
-        tau_list = tau.tolist()
+        tau_list, iterations = _box_qp(hessian, linear, lower, upper, start, 1e-10)
+        tau = np.array(tau_list)
         self._last = tau_list
         tol = 1e-9 * tau_max
         saturated = any(tau_list[i] <= lower[i] + tol or tau_list[i] >= upper[i] - tol

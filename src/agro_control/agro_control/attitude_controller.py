@@ -26,9 +26,11 @@ from agro_control import interfaces as ifc
 from agro_control.allocation import TorqueAllocator
 from agro_control.attitude_law import AttitudeGains, AttitudeLaw, rpy_from_quaternion
 from agro_control.kinematics import steering_from_alpha_beta
-from agro_control.msg_conv import JointReader, stamp_ns, stamp_s, steering_command, wheel_command
+from agro_control.msg_conv import JointReader, stamp_ns, stamp_s
 from agro_control.ros_params import ParamSpec, declare_node_parameters, declare_robot_parameters
 from agro_control.node_main import run_node
+
+_ZERO4 = np.zeros(4)
 
 _GAIN_MAX = 1e4
 """Upper end of the gain parameter ranges (a typo guard, far above any useful gain)."""
@@ -78,6 +80,12 @@ class AttitudeController(Node):
         self._wheel_speed = np.zeros(4)
         self._steering_reader = JointReader()
         self._wheel_reader = JointReader()
+        # one message object per output, refilled for every sample: publish() serialises
+        # at once, so reusing them is safe and keeps construction off the IMU-to-wheel path
+        self._wheel_msg = WheelCommand(mode=WheelCommand.MODE_TORQUE)
+        self._steering_msg = SteeringCommand()
+        self._state_msg = AttitudeControllerState()
+        self._state_msg.header.frame_id = ifc.BASE_FRAME
 
         self.wheel_pub = self.create_publisher(WheelCommand, ifc.WHEEL_COMMAND_TOPIC,
                                                ifc.COMMAND_QOS)
@@ -137,7 +145,10 @@ class AttitudeController(Node):
 
     # -- the control step ----------------------------------------------------------------
     def _answer(self, msg: Imu) -> None:
-        """One step for one sample: wheel torques, steering, state; all stamped alike."""
+        """One step for one sample: wheel torques, steering, state; all stamped alike.
+
+        The wheel command goes out first; the steering command and the state follow (in
+        one process they run before the next callback, so they are kept cheap)."""
         stamp = msg.header.stamp
         q, w = msg.orientation, msg.angular_velocity
         quat = (q.x, q.y, q.z, q.w)
@@ -146,31 +157,43 @@ class AttitudeController(Node):
             self.allocator.reset()
             self._need_reset = False
         out = self.law.step(stamp_s(stamp), quat, (w.x, w.y, w.z))
-        state = AttitudeControllerState()
+        r = None
         if self.enabled:
             steering_cmd = out.steering_rad
             used = steering_cmd if self._steering is None else self._steering
             r = self.allocator.allocate(out.torque_nm[:2], used, self._wheel_speed)
             torque = r.wheel_torque_nm
-            state.achieved_torque.x = float(r.achieved_torque_nm[0])
-            state.achieved_torque.y = float(r.achieved_torque_nm[1])
-            state.wheel_torque_unsaturated = r.unsaturated_nm
-            state.saturated = r.saturated
         else:
             steering_cmd = self._off_steering
             used = steering_cmd if self._steering is None else self._steering
             torque = np.zeros(4)
-        self.wheel_pub.publish(wheel_command(stamp, WheelCommand.MODE_TORQUE, torque))
-        self.steering_pub.publish(steering_command(stamp, steering_cmd))
+        wheel = self._wheel_msg
+        wheel.header.stamp = stamp
+        wheel.setpoint = torque
+        self.wheel_pub.publish(wheel)
+        steering = self._steering_msg
+        steering.header.stamp = stamp
+        steering.angle = steering_cmd
+        self.steering_pub.publish(steering)
         self._last_answered_ns = stamp_ns(stamp)
+
+        state = self._state_msg
         state.header.stamp = stamp
-        state.header.frame_id = ifc.BASE_FRAME
         e, rate, t = out.error_rad, out.rate_rad_s, out.torque_nm
         state.error.x, state.error.y, state.error.z = float(e[0]), float(e[1]), float(e[2])
         state.rate.x, state.rate.y, state.rate.z = float(rate[0]), float(rate[1]), float(rate[2])
         state.commanded_torque.x, state.commanded_torque.y = float(t[0]), float(t[1])
         state.commanded_torque.z = float(t[2])
-        state.wheel_torque = np.asarray(torque, dtype=float)
+        if r is not None:
+            state.achieved_torque.x = float(r.achieved_torque_nm[0])
+            state.achieved_torque.y = float(r.achieved_torque_nm[1])
+            state.wheel_torque_unsaturated = r.unsaturated_nm
+            state.saturated = r.saturated
+        else:
+            state.achieved_torque.x = state.achieved_torque.y = 0.0
+            state.wheel_torque_unsaturated = _ZERO4
+            state.saturated = False
+        state.wheel_torque = torque
         state.steering_angle = np.asarray(used, dtype=float)
         self.state_pub.publish(state)
 
