@@ -91,12 +91,11 @@ def test_real_drive_off_is_caught(throw):
 
 
 @pytest.mark.xfail(strict=True, reason=(
-    'physically out of reach with the PD at alpha = 45 deg: driving off at 2.5 m/s the '
-    'robot pivots on its rear wheels for 0.2 s and leaves the edge pitched ~25 deg '
-    'nose-down at ~4 rad/s, about 6.5 N m s, while the four rotors can take up about '
-    '3.5 N m s before their no-load speed. Even with FREEFALL declared the instant the '
-    'front wheels leave the edge, the PD lands at ~60 deg (core closed loop); see the '
-    'closing note of issue 6'))
+    'physically out of reach with robot.yaml: driving off at 2.5 m/s the robot pivots on '
+    'its rear wheels for 0.2 s and leaves the edge pitched ~26 deg nose-down with ~6.4 N m s '
+    'about the pitch axis, while the rotors can take up ~3.5 N m s before their no-load '
+    'speed. Controllers that read the sim contacts and act the instant the front wheels '
+    'leave the edge land at 50-61 deg: tools/drive_off_study.py'))
 def test_real_drive_off_lands_level_on_four_wheels(throw):
     f = throw(scenario='drive-off').figures
     assert_level(f, 5.0)
