@@ -7,12 +7,14 @@
 um7_driver:
   ros__parameters:
     port: /dev/ttyUSB0
-    baud: 115200                        # driver/um7py default (uncertain: no datasheet page)
+    baud: 115200                        # the sensor's rate after power-up: driver/um7py
+                                        # default (uncertain: no datasheet page)
+    stream_baud: 230400                 # switched to on every connect (CREG_COM_SETTINGS, not
+                                        # flashed); 0 stays at baud
     frame_id: imu_link
     rate_hz: 200.0                      # processed gyro/accel (ALL_PROC) and quaternion [Hz]
-                                        # NOTE: 200 Hz needs ~15 kB/s, more than 115200 baud
-                                        # carries (11.5 kB/s); the node warns. Raise the
-                                        # sensor baud or lower this.
+                                        # 200 Hz with Euler at 50 Hz needs ~16 kB/s: more than
+                                        # 115200 baud carries (11.5 kB/s), 70 % of 230400
     euler_rate_hz: 50.0                 # Euler packet (/imu/rpy) [Hz]
     temperature_rate_hz: 1.0            # [Hz]
     zero_gyros_on_start: true           # keep the robot still while the driver starts

@@ -183,6 +183,32 @@ class SerialLink:
         self.bytes_written += len(data)
         return True
 
+    @property
+    def line_baud(self) -> Optional[int]:
+        """The open port's current baud rate (None while closed)."""
+        if self._ser is None:
+            return None
+        try:
+            return int(self._ser.baudrate)
+        except (serial.SerialException, OSError, TypeError, AttributeError, ValueError):
+            return None
+
+    def set_baud(self, baud: int) -> bool:
+        """Change the open port's baud rate at once (a device switched its own rate). A
+        reopen after a loss starts again at the constructor's ``baud``, the rate the device
+        has after a power cycle. False if the port is closed or refused the rate."""
+        if self._ser is None:
+            return False
+        try:
+            self._ser.baudrate = int(baud)
+        except (serial.SerialException, OSError, TypeError, AttributeError) as exc:
+            self._lost(exc)
+            return False
+        except ValueError as exc:
+            self._log.error(f'{self.name}: {self.port} refused {baud} baud ({exc})')
+            return False
+        return True
+
     def reset_input(self) -> None:
         """Drop bytes waiting in the input buffer."""
         if self._ser is None:

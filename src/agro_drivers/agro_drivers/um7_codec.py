@@ -83,6 +83,15 @@ QUATERNION_LSB = 29789.09091       # int16 / this = quaternion component (DS p72
 EULER_ANGLE_LSB_PER_DEG = 91.02222  # int16 / this = deg (DS p74)
 EULER_RATE_LSB_PER_DEG_S_DATASHEET = 16.0  # DS p74 and SVD; um7py uses 91.02222 (conflict)
 MAX_RATE_HZ = 255                  # broadcast rates are uint8 Hz (COM_RATES3/4/5)
+# CREG_COM_SETTINGS BAUD_RATE field, bits 31:28, and its codes (hardware.md: 0 = 9600,
+# 5 = 115200, 11 = 921600; the codes between are from Redshift Labs' register description
+# um7.svd in um7py). The GPS baud (27:24) and the GPS/SAT bits are left as they are.
+BAUD_RATE_SHIFT = 28
+BAUD_RATE_MASK = 0xF
+BAUD_CODES: dict[int, int] = {
+    9600: 0, 14400: 1, 19200: 2, 38400: 3, 57600: 4, 115200: 5, 128000: 6, 153600: 7,
+    230400: 8, 256000: 9, 460800: 10, 921600: 11,
+}
 HEALTH_RATE_CODE_1HZ = 4           # COM_RATES6 health code: 4 = 1 Hz (SVD, hardware.md)
 HEALTH_RATE_SHIFT = 16
 FW_REVISION_PREFIX = 'U7'          # "U71C" in FW
@@ -181,6 +190,32 @@ def rates6_value(health_code: int, pose_hz: int = 0, gyro_bias_hz: int = 0) -> i
     if not 0 <= health_code <= 0xF:
         raise ValueError(f'UM7 health rate code must be 0..15, got {health_code}')
     return (_rate(pose_hz) << 24) | (health_code << HEALTH_RATE_SHIFT) | (_rate(gyro_bias_hz) << 8)
+
+
+def com_settings_with_baud(value: int, baud: int) -> int:
+    """CREG_COM_SETTINGS ``value`` with its main-port baud field set to ``baud``; the other
+    fields (GPS baud, GPS and satellite broadcast bits) are kept."""
+    if baud not in BAUD_CODES:
+        raise ValueError(f'the UM7 has no baud rate {baud} '
+                         f'(choose from {", ".join(str(b) for b in BAUD_CODES)})')
+    keep = value & ~(BAUD_RATE_MASK << BAUD_RATE_SHIFT) & 0xFFFFFFFF
+    return keep | (BAUD_CODES[baud] << BAUD_RATE_SHIFT)
+
+
+def baud_of_com_settings(value: int) -> Optional[int]:
+    """The main-port baud rate a CREG_COM_SETTINGS value selects (None: an unknown code)."""
+    code = (value >> BAUD_RATE_SHIFT) & BAUD_RATE_MASK
+    for baud, c in BAUD_CODES.items():
+        if c == code:
+            return baud
+    return None
+
+
+def register_value(packet: Um7Packet) -> Optional[int]:
+    """The first register of a data packet as an unsigned 32-bit value, else None."""
+    if len(packet.data) < REGISTER_LEN:
+        return None
+    return _UINT32.unpack_from(packet.data)[0]
 
 
 def _rate(hz: int) -> int:

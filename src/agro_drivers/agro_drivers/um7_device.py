@@ -1,6 +1,6 @@
-"""The UM7 session on a serial link (no ROS imports): configuration on every (re)connect,
-stream parsing, commands with retries, stamped samples handed to a callback. The
-um7_driver node is a thin layer over it."""
+"""The UM7 session on a serial link (no ROS imports): baud switch and configuration on every
+(re)connect, stream parsing, commands with retries, stamped samples handed to a callback.
+The um7_driver node is a thin layer over it."""
 from __future__ import annotations
 
 import dataclasses
@@ -39,6 +39,13 @@ class Um7Config:
     command_timeout_s: float
     silence_timeout_s: float
     euler_rate_lsb_per_deg_s: float
+    stream_baud: int = 0
+    """Baud rate to switch the sensor to on every connect (0: keep the link's baud)."""
+
+    def __post_init__(self) -> None:
+        if self.stream_baud and self.stream_baud not in codec.BAUD_CODES:
+            raise ValueError(f'stream_baud {self.stream_baud} is not a UM7 baud rate (choose '
+                             f'0 or one of {", ".join(str(b) for b in codec.BAUD_CODES)})')
 
     def bytes_per_s(self) -> float:
         """Stream bandwidth these rates need [bytes/s]."""
@@ -136,11 +143,11 @@ class Um7Device:
             return True
         return pkt.address == address and (bool(pkt.data) == wants_data or pkt.command_failed)
 
-    def transact(self, request: bytes, address: int, wants_data: bool
-                 ) -> Optional[codec.Um7Packet]:
+    def transact(self, request: bytes, address: int, wants_data: bool,
+                 tries: int = COMMAND_TRIES) -> Optional[codec.Um7Packet]:
         """Send ``request`` and wait for its reply (retrying); data keeps flowing meanwhile.
         Only call from the worker thread."""
-        for _ in range(COMMAND_TRIES):
+        for _ in range(tries):
             self._pending = (address, wants_data)
             self._reply = None
             if not self.link.write(request):
@@ -156,10 +163,62 @@ class Um7Device:
                 return reply
         return None
 
+    # --- baud rate ---------------------------------------------------------------------------
+    def _answers(self) -> bool:
+        """Whether the sensor answers GET_FW_REVISION at the port's current baud."""
+        self.link.reset_input()
+        self.parser.reset()
+        reply = self.transact(codec.command_request(codec.CMD_GET_FW_REVISION),
+                              codec.CMD_GET_FW_REVISION, True, tries=2)
+        return reply is not None and codec.firmware_revision(reply) is not None
+
+    def settle_baud(self) -> bool:
+        """Bring the sensor and the port to ``config.stream_baud``.
+
+        The port opens at the link's baud, the sensor's rate after a power cycle. The sensor
+        may already be at the stream baud (switched by an earlier connect, not power-cycled
+        since), so that is tried first. Otherwise CREG_COM_SETTINGS is read, its baud field
+        rewritten (not committed to flash: a power cycle restores the old rate, and every
+        connect switches again) and the port follows. Whether the sensor acknowledges the
+        write before or after it changes its rate is not documented (hardware.md), so the
+        acknowledgement is not required; an answer at the new rate is. If none comes, the
+        port goes back and the session carries on at the link's baud. False only when the
+        sensor answers at neither rate.
+        """
+        target, start, link = self.config.stream_baud, self.link.baud, self.link
+        if not target or target == start:
+            return True
+        if link.set_baud(target) and self._answers():
+            self._log.info(f'UM7 already at {target} baud')
+            return True
+        if not link.is_open or not link.set_baud(start) or not self._answers():
+            self._log.error(f'UM7: no answer at {target} or {start} baud on {link.port}')
+            return False
+        reply = self.transact(codec.read_request(codec.CREG_COM_SETTINGS),
+                              codec.CREG_COM_SETTINGS, True)
+        current = codec.register_value(reply) if reply is not None else None
+        if current is None:   # keep the documented layout: baud field only, GPS off
+            current = codec.BAUD_CODES.get(start, 0) << codec.BAUD_RATE_SHIFT
+        self.transact(codec.write_request(
+            codec.CREG_COM_SETTINGS, codec.com_settings_with_baud(current, target)),
+            codec.CREG_COM_SETTINGS, False, tries=1)
+        if link.set_baud(target) and self._answers():
+            self._log.info(f'UM7 switched from {start} to {target} baud')
+            return True
+        link.set_baud(start)
+        self._log.error(f'UM7 did not answer at {target} baud after the switch; staying at '
+                        f'{start} baud (expect dropped packets if the rates need more)')
+        return self._answers()
+
     def configure(self) -> bool:
-        """Write the broadcast rates, optionally zero the gyros, read the firmware revision."""
+        """Settle the baud, write the broadcast rates, optionally zero the gyros, read the
+        firmware revision."""
         c = self.config
         ok = True
+        if not self.settle_baud():
+            self.config_ok = False
+            self._last_data_mono = time.monotonic()
+            return False
         writes = (
             (codec.CREG_COM_RATES1, 0, 'raw rates off (COM_RATES1)'),
             (codec.CREG_COM_RATES2, codec.rates2_value(c.temperature_rate_hz, 0),

@@ -39,6 +39,10 @@ class Um7Driver(Node):
         port = d(self, 'port', '/dev/ttyUSB0', 'serial device of the UM7')
         baud = d(self, 'baud', 115200, 'UM7 baud rate (115200: driver/um7py default, no '
                  'datasheet page; hardware.md)', int_range=(9600, 921600))
+        stream_baud = d(self, 'stream_baud', 230400, 'baud rate to switch the UM7 to on every '
+                        'connect (CREG_COM_SETTINGS, not flashed); 0 keeps baud. One of '
+                        f'{", ".join(str(b) for b in codec.BAUD_CODES)}',
+                        int_range=(0, 921600))
         self.frame_id = d(self, 'frame_id', IMU_FRAME, 'frame_id of the published messages')
         rate_hz = d(self, 'rate_hz', 200.0, 'broadcast rate requested for processed gyro/'
                     'accel and quaternion [Hz]', float_range=(RATE_MIN_HZ, codec.MAX_RATE_HZ))
@@ -89,13 +93,14 @@ class Um7Driver(Node):
 
         config = Um7Config(int(round(rate_hz)), int(round(euler_rate_hz)),
                            int(round(temperature_rate_hz)), zero_gyros, command_timeout_s,
-                           silence_timeout_s, euler_rate_lsb)
-        capacity = baud / BITS_PER_BYTE_8N1
+                           silence_timeout_s, euler_rate_lsb, stream_baud)
+        line_baud = stream_baud or baud
+        capacity = line_baud / BITS_PER_BYTE_8N1
         if config.bytes_per_s() > LINK_BUDGET_FRACTION * capacity:
             self.get_logger().warning(
-                f'UM7 rates need {config.bytes_per_s():.0f} bytes/s but {baud} baud carries '
-                f'{capacity:.0f}: packets will be dropped. Lower rate_hz/euler_rate_hz or '
-                'raise the sensor baud (COM_SETTINGS).')
+                f'UM7 rates need {config.bytes_per_s():.0f} bytes/s but {line_baud} baud '
+                f'carries {capacity:.0f}: packets will be dropped. Lower rate_hz/euler_rate_hz '
+                'or raise stream_baud.')
 
         self.imu_pub = self.create_publisher(Imu, IMU_TOPIC, SENSOR_QOS)
         self.rpy_pub = self.create_publisher(Vector3Stamped, IMU_RPY_TOPIC, SENSOR_QOS)
@@ -270,7 +275,8 @@ class Um7Driver(Node):
             level, message = ros_common.OK, 'streaming'
         values = {
             'port': self.link.port, 'port_open': self.link.is_open,
-            'port_losses': self.link.losses, 'firmware': self.device.firmware,
+            'port_losses': self.link.losses, 'line_baud': self.link.line_baud,
+            'firmware': self.device.firmware,
             'packets': st.packets, 'data_packets': self.device.data_packets,
             'bad_checksums': st.bad_checksums, 'bad_headers': st.bad_headers,
             'resyncs': st.resyncs, 'bytes_discarded': st.bytes_discarded,

@@ -9,6 +9,7 @@ from __future__ import annotations
 import os
 import select
 import struct
+import termios
 import threading
 import time
 import tty
@@ -22,6 +23,9 @@ from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 
 Handler = Callable[['PtyDevice', bytes], None]
+
+_BAUD_OF_SPEED = {getattr(termios, f'B{b}'): b for b in (
+    9600, 19200, 38400, 57600, 115200, 230400, 460800, 921600) if hasattr(termios, f'B{b}')}
 
 
 class PtyDevice:
@@ -78,6 +82,16 @@ class PtyDevice:
     def replug(self) -> None:
         """The device comes back: a new pty behind the same symlink."""
         self._plug()
+
+    def line_baud(self) -> Optional[int]:
+        """The baud rate the driver set on its end (a pty pair shares one termios, so the
+        device side sees it, though a pty carries bytes at any rate)."""
+        with self._lock:
+            master = self._master
+            if master is None:
+                return None
+            speed = termios.tcgetattr(master)[5]
+        return _BAUD_OF_SPEED.get(speed)
 
     def write(self, data: bytes) -> int:
         """Send bytes to the driver (dropped when unplugged or the pty is full)."""
@@ -224,6 +238,10 @@ class Um7Emulator:
     RATE_LSB = 16.0
 
     def __init__(self) -> None:
+        self.baud = 115200          # the sensor's own rate; the driver must match it
+        self.ack_baud_switch_first = True   # reply to a COM_SETTINGS write at the old rate
+        self.switches_baud = True           # False: acknowledges the write, keeps its rate
+        self.com_settings = 5 << 28 | 1 << 8   # 115200, GPS broadcast bit set (kept by a switch)
         self.writes: dict[int, int] = {}
         self.write_log: list[tuple[int, int]] = []
         self.commands: list[int] = []
@@ -239,7 +257,17 @@ class Um7Emulator:
         self.ticks = 0
         self._buf = bytearray()
 
+    BAUD_CODES = (9600, 14400, 19200, 38400, 57600, 115200, 128000, 153600, 230400, 256000,
+                  460800, 921600)
+
+    def matched(self, dev: PtyDevice) -> bool:
+        """Whether the driver's line rate is the sensor's (else both sides see garbage)."""
+        return dev.line_baud() == self.baud
+
     def on_bytes(self, dev: PtyDevice, data: bytes) -> None:
+        if not self.matched(dev):
+            self._buf.clear()        # framing errors: nothing the sensor can read
+            return
         self._buf += data
         while True:
             i = self._buf.find(b'snp')
@@ -263,8 +291,20 @@ class Um7Emulator:
                 value = struct.unpack('>I', pkt[5:9])[0]
                 self.writes[address] = value
                 self.write_log.append((address, value))
-                if self.answer:
+                if address == 0:
+                    self.com_settings = value
+                    if self.answer and self.ack_baud_switch_first:
+                        dev.write(um7_packet(address))
+                    if self.switches_baud:
+                        self.baud = self.BAUD_CODES[value >> 28]
+                    if self.answer and not self.ack_baud_switch_first:
+                        dev.write(b'\x00\xfe' * 4)       # the ack, sent at the new rate
+                elif self.answer:
                     dev.write(um7_packet(address))
+            elif not pt & 0x80 and address < 0xAA:       # a register read
+                self.commands.append(address)
+                if self.answer and address == 0:
+                    dev.write(um7_packet(0, struct.pack('>I', self.com_settings)))
             else:
                 self.commands.append(address)
                 if not self.answer:
@@ -299,6 +339,8 @@ class Um7Emulator:
         self.ticks += 1
         if self.stream:
             data = self.packets()
+            if data and not self.matched(dev):
+                data = bytes(len(data) // 2)        # what a wrong rate makes of it
             if data:
                 dev.write(data)
 

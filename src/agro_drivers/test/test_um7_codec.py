@@ -46,6 +46,19 @@ def test_rates_register_values():
         codec.rates4_value(256)
 
 
+def test_com_settings_baud_field_keeps_the_other_fields():
+    gps_on_sat_on_gps_57600 = (4 << 24) | (1 << 8) | (1 << 4)
+    value = codec.com_settings_with_baud((5 << 28) | gps_on_sat_on_gps_57600, 921600)
+    assert value == (11 << 28) | gps_on_sat_on_gps_57600
+    assert codec.baud_of_com_settings(value) == 921600
+    assert codec.baud_of_com_settings(5 << 28) == 115200
+    assert codec.baud_of_com_settings(15 << 28) is None            # no such code
+    with pytest.raises(ValueError, match='no baud rate 200000'):
+        codec.com_settings_with_baud(0, 200000)
+    reply = codec.Um7Parser().feed(codec.encode_packet(0, struct.pack('>I', value)))[0]
+    assert codec.register_value(reply) == value
+
+
 def test_parse_single_batch_and_command_reply():
     packets = [codec.encode_packet(95, _words(25.0)),
                codec.encode_packet(97, _words(*range(12))),

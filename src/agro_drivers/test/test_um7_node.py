@@ -194,3 +194,72 @@ def test_shutdown_joins_worker(ros, um7_device):
     ros.remove(node)
     assert not node._thread.is_alive()
     assert not node.link.is_open
+
+
+# --- the baud switch (200 Hz needs more than the sensor's 115200 baud after power-up) -------
+def com_settings_writes(emu):
+    return [v for a, v in emu.write_log if a == codec.CREG_COM_SETTINGS]
+
+
+@pytest.mark.parametrize('ack_first', [True, False], ids=['ack-at-old-rate', 'ack-at-new-rate'])
+def test_switches_the_sensor_to_the_stream_baud(ros, um7_device, ack_first):
+    emu, dev = um7_device
+    emu.ack_baud_switch_first = ack_first
+    imu = ros.collect(Imu, IMU_TOPIC, SENSOR_QOS)
+    diags = ros.collect(DiagnosticArray, DIAGNOSTICS_TOPIC, COMMAND_QOS)
+    node = make_driver(ros, dev.path)                       # stream_baud: the 230400 default
+    assert ros.spin_until(lambda: len(imu) > 5)
+    assert emu.baud == 230400 and dev.line_baud() == 230400
+    # only the baud field changed: the GPS broadcast bit the sensor had is kept
+    assert com_settings_writes(emu) == [8 << 28 | 1 << 8]
+    assert emu.writes[codec.CREG_COM_RATES4] == 100         # configured at the new rate
+    assert ros.spin_until(lambda: diags and diag_values(diags)[1]['line_baud'] == '230400')
+    assert node.device.config_ok
+
+
+def test_a_sensor_already_at_the_stream_baud_is_left_alone(ros, um7_device):
+    emu, dev = um7_device
+    emu.baud = 460800                       # switched by an earlier run, not power-cycled
+    imu = ros.collect(Imu, IMU_TOPIC, SENSOR_QOS)
+    make_driver(ros, dev.path, stream_baud=460800)
+    assert ros.spin_until(lambda: len(imu) > 5)
+    assert com_settings_writes(emu) == [] and dev.line_baud() == 460800
+
+
+def test_a_power_cycled_sensor_is_switched_again_after_a_replug(ros, um7_device):
+    emu, dev = um7_device
+    imu = ros.collect(Imu, IMU_TOPIC, SENSOR_QOS)
+    node = make_driver(ros, dev.path)
+    assert ros.spin_until(lambda: len(imu) > 3)
+    dev.unplug()
+    assert ros.spin_until(lambda: not node.link.is_open)
+    emu.baud = 115200                        # power-cycled with the cable: back to its default
+    dev.replug()
+    n = len(imu)
+    assert ros.spin_until(lambda: len(imu) > n + 5, 10.0)
+    assert len(com_settings_writes(emu)) == 2 and emu.baud == 230400
+    assert dev.line_baud() == 230400
+
+
+def test_a_sensor_that_keeps_its_rate_still_streams_at_the_old_one(ros, um7_device):
+    emu, dev = um7_device
+    emu.switches_baud = False
+    imu = ros.collect(Imu, IMU_TOPIC, SENSOR_QOS)
+    node = make_driver(ros, dev.path)
+    assert ros.spin_until(lambda: len(imu) > 5)
+    assert len(com_settings_writes(emu)) == 1                # it was asked once
+    assert dev.line_baud() == 115200 and node.link.line_baud == 115200
+
+
+def test_stream_baud_zero_never_touches_the_sensor_rate(ros, um7_device):
+    emu, dev = um7_device
+    imu = ros.collect(Imu, IMU_TOPIC, SENSOR_QOS)
+    make_driver(ros, dev.path, stream_baud=0)
+    assert ros.spin_until(lambda: len(imu) > 5)
+    assert com_settings_writes(emu) == [] and dev.line_baud() == 115200
+
+
+def test_a_rate_the_um7_does_not_have_is_refused_at_start(ros, um7_device):
+    _, dev = um7_device
+    with pytest.raises(ValueError, match='stream_baud 200000 is not a UM7 baud rate'):
+        make_driver(ros, dev.path, stream_baud=200000)
