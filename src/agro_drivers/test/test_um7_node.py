@@ -217,13 +217,17 @@ def test_switches_the_sensor_to_the_stream_baud(ros, um7_device, ack_first):
     assert node.device.config_ok
 
 
-def test_a_sensor_already_at_the_stream_baud_is_left_alone(ros, um7_device):
+@pytest.mark.parametrize('sensor_baud, stream_baud', [
+    (460800, 460800),     # switched by an earlier run and not power-cycled: left alone
+    (115200, 0),          # stream_baud 0: the sensor's rate is never touched
+], ids=['already-there', 'switch-off'])
+def test_no_baud_write_when_none_is_needed(ros, um7_device, sensor_baud, stream_baud):
     emu, dev = um7_device
-    emu.baud = 460800                       # switched by an earlier run, not power-cycled
+    emu.baud = sensor_baud
     imu = ros.collect(Imu, IMU_TOPIC, SENSOR_QOS)
-    make_driver(ros, dev.path, stream_baud=460800)
+    make_driver(ros, dev.path, stream_baud=stream_baud)
     assert ros.spin_until(lambda: len(imu) > 5)
-    assert com_settings_writes(emu) == [] and dev.line_baud() == 460800
+    assert com_settings_writes(emu) == [] and dev.line_baud() == sensor_baud
 
 
 def test_a_power_cycled_sensor_is_switched_again_after_a_replug(ros, um7_device):
@@ -249,14 +253,6 @@ def test_a_sensor_that_keeps_its_rate_still_streams_at_the_old_one(ros, um7_devi
     assert ros.spin_until(lambda: len(imu) > 5)
     assert len(com_settings_writes(emu)) == 1                # it was asked once
     assert dev.line_baud() == 115200 and node.link.line_baud == 115200
-
-
-def test_stream_baud_zero_never_touches_the_sensor_rate(ros, um7_device):
-    emu, dev = um7_device
-    imu = ros.collect(Imu, IMU_TOPIC, SENSOR_QOS)
-    make_driver(ros, dev.path, stream_baud=0)
-    assert ros.spin_until(lambda: len(imu) > 5)
-    assert com_settings_writes(emu) == [] and dev.line_baud() == 115200
 
 
 def test_a_rate_the_um7_does_not_have_is_refused_at_start(ros, um7_device):
