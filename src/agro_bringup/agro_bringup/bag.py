@@ -27,6 +27,7 @@ from __future__ import annotations
 import dataclasses
 import datetime
 import enum
+import heapq
 import io
 import os
 import sqlite3
@@ -480,6 +481,8 @@ class _McapScan:
         self.counts: dict[int, int] = {}
         self.truncated = False
         self.complete = False                      # a DataEnd record was reached
+        self.ordered = True                        # message log times never decrease
+        self._last_log_time = -1
 
     def _open(self) -> BinaryIO:
         try:
@@ -575,6 +578,9 @@ class _McapScan:
                         log_time = buf.u64()
                         buf.u64()
                         self.counts[cid] = self.counts.get(cid, 0) + 1
+                        if log_time < self._last_log_time:
+                            self.ordered = False
+                        self._last_log_time = log_time
                         if not want_messages:
                             continue
                         channel = self.channels.get(cid)
@@ -626,6 +632,7 @@ class BagReader:
             self._open_directory()
         else:
             self._open_file(self.path)
+        self._unordered: set[str] = set()   # MCAP files whose log times go backwards
         self._topics = self._load_topics()
 
     # -- opening
@@ -708,6 +715,8 @@ class BagReader:
                 for _ in scan.scan(want_messages=False):
                     pass
                 self.truncated = self.truncated or scan.truncated
+                if not scan.ordered:
+                    self._unordered.add(path)
                 for cid, ch in scan.channels.items():
                     if ch.encoding != 'cdr':
                         continue
@@ -779,45 +788,58 @@ class BagReader:
     def messages(self, topics: Optional[Sequence[str]] = None
                  ) -> Iterator[tuple[str, str, bytes, int]]:
         """Yield ``(topic, type_name, cdr_bytes, log_time_ns)`` in log-time order (stable:
-        equal times keep file order).
+        equal times keep file order, earlier files first).
+
+        Streams: each file is read in order and the files are merged, so memory stays about
+        one MCAP chunk per file whatever the bag's length. Only an MCAP file whose log times
+        go backwards (seen when the bag was opened) is sorted in memory.
 
         :param topics: only these topics (None: all).
         """
         wanted = None if topics is None else set(topics)
-        rows: list[tuple[int, int, str, bytes]] = []
-        for path in self.files:
+        streams = []
+        for index, path in enumerate(self.files):
             if self.storage_identifier == 'mcap':
-                scan = _McapScan(path)
-                for topic, data, t_ns in scan.scan(True, wanted):
-                    rows.append((t_ns, len(rows), topic, data))
+                scan = _McapScan(path).scan(True, wanted)
+                rows: Iterable[tuple[int, str, bytes]] = (
+                    (t_ns, topic, data) for topic, data, t_ns in scan)
+                if path in self._unordered:
+                    rows = sorted(rows, key=lambda r: r[0])    # stable: file order on ties
             else:
-                rows.extend((t, len(rows) + i, topic, data)
-                            for i, (topic, data, t) in enumerate(self._sqlite_rows(path, wanted)))
-        rows.sort(key=lambda r: (r[0], r[1]))
-        for t_ns, _, topic, data in rows:
+                rows = self._sqlite_rows(path, wanted)
+            streams.append(((t_ns, index, seq, topic, data)
+                            for seq, (t_ns, topic, data) in enumerate(rows)))
+        for t_ns, _, _, topic, data in heapq.merge(*streams):
             yield topic, self._topics[topic].type_name, data, t_ns
 
     def _sqlite_rows(self, path: str, wanted: Optional[set[str]]
-                     ) -> list[tuple[str, bytes, int]]:
+                     ) -> Iterator[tuple[int, str, bytes]]:
+        """``(log_time_ns, topic, cdr_bytes)`` of one sqlite3 file in time order, streamed
+        from the database cursor."""
         con = self._sqlite(path)
         try:
-            names = dict(con.execute('SELECT id, name FROM topics').fetchall())
-            rows = con.execute(
-                'SELECT topic_id, data, timestamp FROM messages ORDER BY timestamp, id'
-            ).fetchall()
-        except sqlite3.Error as e:
-            raise BagError(f'{path} is not a rosbag2 sqlite3 bag ({e})') from None
+            try:
+                names = dict(con.execute('SELECT id, name FROM topics').fetchall())
+                cursor = con.execute(
+                    'SELECT topic_id, data, timestamp FROM messages ORDER BY timestamp, id')
+            except sqlite3.Error as e:
+                raise BagError(f'{path} is not a rosbag2 sqlite3 bag ({e})') from None
+            while True:
+                try:
+                    batch = cursor.fetchmany(1024)
+                except sqlite3.Error as e:
+                    raise BagError(f'{path}: reading messages failed ({e})') from None
+                if not batch:
+                    return
+                for topic_id, data, t in batch:
+                    topic = names.get(topic_id)
+                    if topic is None or topic not in self._topics:
+                        continue
+                    if wanted is not None and topic not in wanted:
+                        continue
+                    yield int(t), topic, bytes(data)
         finally:
             con.close()
-        out = []
-        for topic_id, data, t in rows:
-            topic = names.get(topic_id)
-            if topic is None or topic not in self._topics:
-                continue
-            if wanted is not None and topic not in wanted:
-                continue
-            out.append((topic, bytes(data), int(t)))
-        return out
 
     def decoded(self, topics: Optional[Sequence[str]] = None) -> Iterator[tuple[str, Any, int]]:
         """Yield ``(topic, rclpy message, log_time_ns)`` in log-time order.

@@ -13,7 +13,7 @@ from mcap.writer import Writer as McapWriter
 from mcap_ros2.decoder import DecoderFactory
 import pytest
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, ReliabilityPolicy
-from rclpy.serialization import serialize_message
+from rclpy.serialization import deserialize_message, serialize_message
 from sensor_msgs.msg import Imu, JointState
 import yaml
 
@@ -31,6 +31,11 @@ def _imu(i):
     m.linear_acceleration.z = 9.80665 + i
     m.orientation_covariance[0] = -1.0
     return m
+
+
+def _imu_index(cdr):
+    """i of a serialized _imu(i)."""
+    return round(deserialize_message(cdr, Imu).orientation.x * 1000)
 
 
 def _agro_samples():
@@ -180,6 +185,26 @@ def test_reads_single_mcap_file_and_directory_without_metadata(tmp_path):
     os.remove(tmp_path / 'bag' / 'metadata.yaml')
     no_meta = [(t, d, ns) for t, _, d, ns in BagReader(tmp_path / 'bag').messages()]
     assert no_meta == written
+
+
+def test_split_files_are_merged_in_time_order_and_ties_keep_file_order(tmp_path):
+    """A bag split in two files (ros2 bag record --max-bag-size): read as one stream."""
+    def write(name, times):
+        with BagWriter(tmp_path / name) as bag:
+            bag.add_topic('/imu/data', 'sensor_msgs/msg/Imu', [SENSOR_QOS])
+            for i, t_ns in times:
+                bag.write('/imu/data', serialize_message(_imu(i)), t_ns)
+    write('bag', [(i, 10 * i) for i in range(0, 50, 2)])           # even samples, file 0
+    write('second', [(i, 10 * i) for i in range(1, 50, 2)] + [(100, 480)])  # odd, file 1
+    os.rename(tmp_path / 'second' / 'second_0.mcap', tmp_path / 'bag' / 'bag_1.mcap')
+    os.remove(tmp_path / 'bag' / 'metadata.yaml')
+    reader = BagReader(tmp_path / 'bag')
+    assert len(reader.files) == 2
+    got = [(_imu_index(d), t) for _, _, d, t in reader.messages()]
+    assert [t for _, t in got] == sorted(t for _, t in got)
+    assert [i for i, _ in got if i < 100] == list(range(50))
+    at_480 = [i for i, t in got if t == 480]
+    assert at_480 == [48, 100]                   # equal times: the earlier file first
 
 
 def test_flushed_messages_survive_a_crash(tmp_path):
