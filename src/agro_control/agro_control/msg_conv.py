@@ -43,23 +43,29 @@ def steering_command(stamp, angle_rad: Sequence[float]) -> SteeringCommand:
 
 
 class JointReader:
-    """Picks the four wheel values out of a sensor_msgs/JointState in WHEEL_NAMES order
-    (the joint order in the message may be anything; the index map is cached)."""
+    """Keeps the latest value of each wheel from sensor_msgs/JointState messages and gives
+    the four in WHEEL_NAMES order.
+
+    A message may carry any subset of the wheels in any order: on the robot each ODrive
+    board publishes its own two wheels, the simulator all four in one message. Other joint
+    names are ignored. The index map of a name list is cached.
+    """
 
     def __init__(self) -> None:
         self._names: Optional[tuple[str, ...]] = None
-        self._index: Optional[list[int]] = None
+        self._pairs: list[tuple[int, int]] = []          # (wheel index, message index)
+        self._values = np.full(len(WHEEL_NAMES), np.nan)
 
     def read(self, names: Sequence[str], values: Sequence[float]) -> Optional[np.ndarray]:
-        """The four values, or None when a wheel is missing or the lengths disagree."""
+        """Take in one message; the four latest values, or None until every wheel has been
+        seen. A message whose lengths disagree or whose values are not finite is ignored."""
         key = tuple(names)
         if key != self._names:
             self._names = key
-            try:
-                self._index = [key.index(n) for n in WHEEL_NAMES]
-            except ValueError:
-                self._index = None
-        if self._index is None or len(values) != len(key):
-            return None
-        out = np.array([values[i] for i in self._index], dtype=float)
-        return out if np.all(np.isfinite(out)) else None
+            self._pairs = [(w, key.index(n)) for w, n in enumerate(WHEEL_NAMES) if n in key]
+        if len(values) == len(key) and self._pairs:
+            new = [float(values[i]) for _, i in self._pairs]
+            if all(np.isfinite(new)):
+                for (w, _), v in zip(self._pairs, new):
+                    self._values[w] = v
+        return None if np.isnan(self._values).any() else self._values.copy()
