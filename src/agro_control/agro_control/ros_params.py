@@ -43,8 +43,8 @@ def declare_node_parameters(node: Node, file_name: str, section: str,
     ``config/file_name`` section ``section`` (so the numbers live in one file) and return
     their values (a parameter file or overrides given to the node take precedence).
 
-    Floats get a FloatingPointRange descriptor when the spec has a range; all are read-only
-    (they are read once, at start-up).
+    A spec with a range declares a double (an integer default in the file is taken as a
+    float) with a FloatingPointRange descriptor; all are read-only (read once, at start-up).
     """
     defaults = node_defaults(file_name, section)
     values: dict[str, Any] = {}
@@ -53,8 +53,8 @@ def declare_node_parameters(node: Node, file_name: str, section: str,
             raise KeyError(f'{file_name}: {section}.ros__parameters.{name} is missing')
         default = defaults[name]
         if isinstance(default, int) and not isinstance(default, bool) and \
-                spec.from_value is not None and not float(spec.from_value).is_integer():
-            default = float(default)
+                spec.from_value is not None:
+            default = float(default)   # a ranged spec is a double: '75' in a yaml means 75.0
         desc = ParameterDescriptor(description=spec.description, read_only=True)
         if isinstance(default, float) and spec.from_value is not None:
             desc.floating_point_range = [FloatingPointRange(
