@@ -38,8 +38,8 @@ odrive_front:
     baud: 115200                        # UART_A default; ignored on USB
     wheels: [front_right, front_left]   # axis 0, axis 1
     directions: [1, -1]                 # uncertain: motor mirroring, check by spinning each wheel
-    torque_limit_nm: 12.0               # robot.motor_torque_limit_nm
-    velocity_limit_rad_s: 138.0         # robot.motor_no_load_speed_rad_s (ODrive vel_limit too)
+    # torque and speed clamps: robot.motor_torque_limit_nm and robot.motor_no_load_speed_rad_s
+    # from robot.yaml (the launch files load it before this file)
     watchdog_timeout_s: 0.2
     feedback_rate_hz: 100.0
     error_check_period_s: 0.5
@@ -53,8 +53,6 @@ odrive_rear:
     baud: 115200
     wheels: [rear_left, rear_right]
     directions: [-1, 1]                 # uncertain, as above
-    torque_limit_nm: 12.0
-    velocity_limit_rad_s: 138.0
     watchdog_timeout_s: 0.2
     feedback_rate_hz: 100.0
     error_check_period_s: 0.5

@@ -15,6 +15,7 @@ from typing import Any, Optional
 from agro_control.interfaces import (COMMAND_QOS, DIAGNOSTICS_TOPIC, SENSOR_QOS,
                                      WHEEL_COMMAND_TOPIC, WHEEL_STATE_TOPIC)
 from agro_control.robot_model import WHEEL_NAMES
+from agro_control.ros_params import declare_robot_parameters
 from agro_msgs.msg import WheelCommand
 from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.node import Node
@@ -41,10 +42,10 @@ class OdriveDriver(Node):
         self.directions = d(self, 'directions', [1, -1], 'motor sign per axis (+1/-1): '
                             'motor turns = direction * wheel turns (drive-forward)',
                             array_of=int)
-        self.torque_limit_nm = d(self, 'torque_limit_nm', 12.0, 'wheel torque clamp [N m]',
-                                 float_range=(0.0, 100.0))
-        self.velocity_limit_rad_s = d(self, 'velocity_limit_rad_s', 138.0, 'wheel speed '
-                                      'clamp [rad/s]', float_range=(0.0, 1000.0))
+        # the clamps are the motor's own limits, from the robot parameter file
+        robot = declare_robot_parameters(self)
+        self.torque_limit_nm = robot.motor_torque_limit_nm
+        self.velocity_limit_rad_s = robot.motor_no_load_speed_rad_s
         watchdog_s = d(self, 'watchdog_timeout_s', 0.2, 'ODrive watchdog: the board stops '
                        'if not fed this long [s]', float_range=(0.01, 10.0))
         feedback_hz = d(self, 'feedback_rate_hz', 100.0, '/wheels/state poll rate [Hz]',

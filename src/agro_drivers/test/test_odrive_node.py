@@ -18,8 +18,8 @@ from agro_drivers.odrive_node import OdriveDriver
 def make_driver(ros, port, name='odrive_front', **params):
     base = {'port': str(port), 'wheels': ['front_right', 'front_left'], 'directions': [1, -1],
             'feedback_rate_hz': 50.0, 'error_check_period_s': 0.1,
-            'diagnostics_period_s': 0.1, 'watchdog_timeout_s': 0.2, 'torque_limit_nm': 12.0,
-            'velocity_limit_rad_s': 60.0}
+            'diagnostics_period_s': 0.1, 'watchdog_timeout_s': 0.2,
+            'robot.motor_torque_limit_nm': 12.0, 'robot.motor_no_load_speed_rad_s': 60.0}
     base.update(params)
     return ros.add(OdriveDriver(node_name=name, context=ros.context,
                                 parameter_overrides=[Parameter(k, value=v)
@@ -117,7 +117,7 @@ def test_torque_and_velocity_commands_reach_both_boards(ros, odrive_factory):
 
 def test_limits_clamp_and_nan_gives_zero_torque(ros, odrive_factory):
     emu, dev = odrive_factory()
-    node = make_driver(ros, dev.path, torque_limit_nm=5.0)
+    node = make_driver(ros, dev.path, **{'robot.motor_torque_limit_nm': 5.0})
     pub = ros.probe.create_publisher(WheelCommand, WHEEL_COMMAND_TOPIC, COMMAND_QOS)
     bad = wheel_command(ros, WheelCommand.MODE_TORQUE, [50.0, math.nan, 0.0, 0.0])
 

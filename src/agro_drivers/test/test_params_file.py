@@ -27,7 +27,8 @@ def test_section_matches_node(ros, pty_factory, section):
     node = ros.add(NODES[section](context=ros.context, parameter_overrides=[
         Parameter(k, value=v) for k, v in params.items()], **kwargs))
     assert node.get_name() == section
-    declared = set(node._parameters) - {'use_sim_time', 'start_type_description_service'}
+    declared = {n for n in node._parameters if not n.startswith('robot.')} - {
+        'use_sim_time', 'start_type_description_service'}   # robot.*: from robot.yaml
     assert declared == set(params)
     for name, value in params.items():
         assert node.get_parameter(name).value == value
