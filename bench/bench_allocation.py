@@ -33,8 +33,7 @@ def main() -> None:
     args = ap.parse_args()
     params = load_robot_params()
     c = node_defaults('control.yaml', 'attitude_controller')
-    alloc = TorqueAllocator(params, c['allocation_regularization'], c['speed_balance_gain'],
-                            c['allocation_damping_nm'])
+    alloc = TorqueAllocator.from_mapping(params, c)
     rng = np.random.default_rng(3)
     cases = []
     for _ in range(args.cases):

@@ -32,17 +32,19 @@ from typing import Callable, Optional
 
 import numpy as np
 
-from agro_control.allocation import TorqueAllocator
-from agro_control.attitude_law import AttitudeGains, AttitudeLaw
-from agro_control.kinematics import steering_from_alpha_beta
+from agro_control.attitude_law import FreefallController
 from agro_control.robot_model import RobotParams, load_robot_params, node_defaults
 from agro_control.rotations import euler_from_quat
 from agro_sim.dynamics import MODE_TORQUE, MODE_VELOCITY
 from agro_sim.scenarios import get_scenario
 from agro_sim.simulation import Simulation
 
-DETECTION_DELAY_S = 0.040
-"""FREEFALL after the robot is free, as measured by the whole-graph drive-off test."""
+CONTROL = node_defaults('control.yaml', 'attitude_controller')
+ALPHA_RAD = float(CONTROL['freefall_alpha_rad'])
+DETECTION_DELAY_S = float(node_defaults('mode_manager.yaml', 'mode_manager')[
+    'freefall_debounce_s'])
+"""FREEFALL after the robot is free: the debounce (the whole-graph drive-off test measures
+the same 40 ms)."""
 
 TIME_LIMIT_S = 4.0
 
@@ -61,30 +63,26 @@ class Outcome:
 
 
 class Controller:
-    """Wheel and steering commands for one physics step, from the truth of the sim."""
+    """Wheel and steering commands for one physics step, from the truth of the sim: the
+    attitude controller's own step (FreefallController) on the simulator's truth."""
 
     def __init__(self, robot: RobotParams, alpha_rad: float) -> None:
-        p = node_defaults('control.yaml', 'attitude_controller')
         self.robot = robot
         self.alpha_rad = alpha_rad
-        self.law = AttitudeLaw(robot, AttitudeGains.from_mapping(p), alpha_rad)
-        self.allocator = TorqueAllocator(robot, float(p['allocation_regularization']),
-                                         float(p['speed_balance_gain']),
-                                         float(p['allocation_damping_nm']))
+        self.control = FreefallController.from_mapping(
+            robot, {**CONTROL, 'freefall_alpha_rad': alpha_rad, 'enabled': True})
         self.started = False
 
     def pd(self, sim: Simulation) -> None:
         """The paper's PD through the bounded allocation, at the steering the wheels have."""
         _, rate, q = sim.imu_truth()
         if not self.started:
-            self.law.reset(yaw_rad=float(euler_from_quat(q)[0, 2]))
-            self.allocator.reset()
-            sim.set_steering_command(steering_from_alpha_beta(self.alpha_rad, 0.0)[None, :])
+            self.control.reset(q[0])
             self.started = True
-        out = self.law.step(sim.time_s, q[0], rate[0])
-        r = self.allocator.allocate(out.torque_nm[:2], sim.state.delta[0],
-                                    sim.kin.wheel_speed[0])
-        sim.set_wheel_command(MODE_TORQUE, r.wheel_torque_nm[None, :])
+        step = self.control.step(sim.time_s, q[0], rate[0], sim.state.delta[0],
+                                 sim.kin.wheel_speed[0])
+        sim.set_steering_command(step.steering_rad[None, :])
+        sim.set_wheel_command(MODE_TORQUE, step.wheel_torque_nm[None, :])
 
 
 Policy = Callable[[Controller, Simulation, float, Optional[float]], None]
@@ -112,7 +110,7 @@ def oracle_bang(c: Controller, sim: Simulation, since_front_s: float,
 
 
 POLICIES: dict[str, tuple[Policy, float]] = {
-    'as built (alpha 45, FREEFALL at free + 40 ms)': (as_built, math.pi / 4.0),
+    'as built (alpha 45, FREEFALL at free + 40 ms)': (as_built, ALPHA_RAD),
     'oracle PD (steering 0, from front wheels off)': (oracle_pd, 0.0),
     'oracle bang (all forward from front wheels off)': (oracle_bang, 0.0),
 }
@@ -189,7 +187,7 @@ def main() -> None:
         for no_load in (138.0, 200.0, 276.0):
             r = dataclasses.replace(robot, wheel_spin_inertia_kg_m2=j_spin,
                                     motor_no_load_speed_rad_s=no_load)
-            built = drive_off(r, as_built, math.pi / 4.0)
+            built = drive_off(r, as_built, ALPHA_RAD)
             bang = drive_off(r, oracle_bang, 0.0)
             print(f'{j_spin:>14.3f} {no_load:>14.0f} {rotor_capacity_nms(r):>15.2f} '
                   f'{built.pitch_td_deg:>9.1f} {bang.pitch_td_deg:>12.1f}', flush=True)

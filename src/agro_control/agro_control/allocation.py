@@ -187,6 +187,12 @@ class TorqueAllocator:
         self.damping_nm = float(damping_nm)
         self._last: Optional[list[float]] = None
 
+    @classmethod
+    def from_mapping(cls, params: RobotParams, values) -> 'TorqueAllocator':
+        """From the attitude controller's parameters (control.yaml names)."""
+        return cls(params, float(values['allocation_regularization']),
+                   float(values['speed_balance_gain']), float(values['allocation_damping_nm']))
+
     def reset(self) -> None:
         """Forget the warm start (a new flight)."""
         self._last = None

@@ -23,9 +23,7 @@ from rclpy.node import Node
 from sensor_msgs.msg import Imu, JointState
 
 from agro_control import interfaces as ifc
-from agro_control.allocation import TorqueAllocator
-from agro_control.attitude_law import AttitudeGains, AttitudeLaw, rpy_from_quaternion
-from agro_control.kinematics import steering_from_alpha_beta
+from agro_control.attitude_law import FreefallController
 from agro_control.msg_conv import JointReader, stamp_ns, stamp_s
 from agro_control.ros_params import ParamSpec, declare_node_parameters, declare_robot_parameters
 from agro_control.node_main import run_node
@@ -62,13 +60,7 @@ class AttitudeController(Node):
         self.robot = declare_robot_parameters(self)
         p = declare_node_parameters(self, 'control.yaml', 'attitude_controller', PARAMS)
         self.p = p
-        self.enabled = bool(p['enabled'])
-        self.alpha_rad = float(p['freefall_alpha_rad'])
-        self.law = AttitudeLaw(self.robot, AttitudeGains.from_mapping(p), self.alpha_rad)
-        self.allocator = TorqueAllocator(self.robot, float(p['allocation_regularization']),
-                                         float(p['speed_balance_gain']),
-                                         float(p['allocation_damping_nm']))
-        self._off_steering = steering_from_alpha_beta(self.alpha_rad, 0.0)
+        self.control = FreefallController.from_mapping(self.robot, p)
 
         self.owner = False
         self._entry_ns: Optional[int] = None
@@ -153,32 +145,23 @@ class AttitudeController(Node):
         q, w = msg.orientation, msg.angular_velocity
         quat = (q.x, q.y, q.z, q.w)
         if self._need_reset:
-            self.law.reset(yaw_rad=rpy_from_quaternion(*quat)[2])
-            self.allocator.reset()
+            self.control.reset(quat)
             self._need_reset = False
-        out = self.law.step(stamp_s(stamp), quat, (w.x, w.y, w.z))
-        r = None
-        if self.enabled:
-            steering_cmd = out.steering_rad
-            used = steering_cmd if self._steering is None else self._steering
-            r = self.allocator.allocate(out.torque_nm[:2], used, self._wheel_speed)
-            torque = r.wheel_torque_nm
-        else:
-            steering_cmd = self._off_steering
-            used = steering_cmd if self._steering is None else self._steering
-            torque = np.zeros(4)
+        step = self.control.step(stamp_s(stamp), quat, (w.x, w.y, w.z), self._steering,
+                                 self._wheel_speed)
         wheel = self._wheel_msg
         wheel.header.stamp = stamp
-        wheel.setpoint = torque
+        wheel.setpoint = step.wheel_torque_nm
         self.wheel_pub.publish(wheel)
         steering = self._steering_msg
         steering.header.stamp = stamp
-        steering.angle = steering_cmd
+        steering.angle = step.steering_rad
         self.steering_pub.publish(steering)
         self._last_answered_ns = stamp_ns(stamp)
 
         state = self._state_msg
         state.header.stamp = stamp
+        out, r = step.output, step.allocation
         e, rate, t = out.error_rad, out.rate_rad_s, out.torque_nm
         state.error.x, state.error.y, state.error.z = float(e[0]), float(e[1]), float(e[2])
         state.rate.x, state.rate.y, state.rate.z = float(rate[0]), float(rate[1]), float(rate[2])
@@ -193,8 +176,8 @@ class AttitudeController(Node):
             state.achieved_torque.x = state.achieved_torque.y = 0.0
             state.wheel_torque_unsaturated = _ZERO4
             state.saturated = False
-        state.wheel_torque = torque
-        state.steering_angle = np.asarray(used, dtype=float)
+        state.wheel_torque = step.wheel_torque_nm
+        state.steering_angle = np.asarray(step.steering_used_rad, dtype=float)
         self.state_pub.publish(state)
 
 

@@ -15,10 +15,11 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from typing import Any, Mapping, Sequence
+from typing import Any, Mapping, Optional, Sequence
 
 import numpy as np
 
+from agro_control.allocation import AllocationResult, TorqueAllocator
 from agro_control.kinematics import steering_from_alpha_beta, wrap_angle
 from agro_control.robot_model import RobotParams
 
@@ -136,3 +137,55 @@ class AttitudeLaw:
             beta = min(max(beta, self.beta_min_rad), self.beta_max_rad)
             rate = 0.0
         self.beta_rad, self.beta_rate_rad_s = beta, rate
+
+
+@dataclasses.dataclass(frozen=True)
+class FreefallStep:
+    """What the attitude controller commands for one IMU sample."""
+
+    output: AttitudeOutput              # the law's errors, rates and base torques
+    wheel_torque_nm: np.ndarray         # (4,) within the motor limits
+    steering_rad: np.ndarray            # (4,) steering command
+    steering_used_rad: np.ndarray       # (4,) angles the allocation used (measured if known)
+    allocation: Optional[AllocationResult]   # None with the controller disabled
+
+
+class FreefallController:
+    """One FREEFALL control step: the law, then the bounded allocation at the steering the
+    wheels actually have (the commanded angles until a measurement arrives). Disabled, it
+    commands zero torque with the steering at alpha, beta = 0 (the "controller off" runs).
+    The attitude_controller node and the batch tools share it.
+
+    :param enabled: False for the controller-off comparison.
+    """
+
+    def __init__(self, params: RobotParams, gains: AttitudeGains, alpha_rad: float,
+                 allocator: TorqueAllocator, enabled: bool = True) -> None:
+        self.law = AttitudeLaw(params, gains, alpha_rad)
+        self.allocator = allocator
+        self.enabled = bool(enabled)
+        self._off_steering = steering_from_alpha_beta(float(alpha_rad), 0.0)
+        self._zero = np.zeros(4)
+
+    @classmethod
+    def from_mapping(cls, params: RobotParams, values: Mapping[str, Any]) -> 'FreefallController':
+        """From the attitude controller's parameters (control.yaml names)."""
+        return cls(params, AttitudeGains.from_mapping(values), float(values['freefall_alpha_rad']),
+                   TorqueAllocator.from_mapping(params, values), bool(values['enabled']))
+
+    def reset(self, quat_xyzw: Sequence[float]) -> None:
+        """Start a flight at this orientation: hold its yaw, forget the warm start."""
+        self.law.reset(yaw_rad=rpy_from_quaternion(*(float(v) for v in quat_xyzw))[2])
+        self.allocator.reset()
+
+    def step(self, time_s: float, quat_xyzw: Sequence[float],
+             angular_velocity_rad_s: Sequence[float], steering_measured_rad: Optional[Any],
+             wheel_speed_rad_s: Sequence[float]) -> FreefallStep:
+        """One sample at time ``time_s`` [s]; ``steering_measured_rad`` None until known."""
+        out = self.law.step(time_s, quat_xyzw, angular_velocity_rad_s)
+        if not self.enabled:
+            used = self._off_steering if steering_measured_rad is None else steering_measured_rad
+            return FreefallStep(out, self._zero, self._off_steering, used, None)
+        used = out.steering_rad if steering_measured_rad is None else steering_measured_rad
+        r = self.allocator.allocate(out.torque_nm[:2], used, wheel_speed_rad_s)
+        return FreefallStep(out, r.wheel_torque_nm, out.steering_rad, used, r)

@@ -10,9 +10,7 @@ from agro_control import kinematics as k
 
 @pytest.fixture
 def allocator(params, control_defaults):
-    return al.TorqueAllocator(params, control_defaults['allocation_regularization'],
-                              control_defaults['speed_balance_gain'],
-                              control_defaults['allocation_damping_nm'])
+    return al.TorqueAllocator.from_mapping(params, control_defaults)
 
 
 def test_back_emf_bounds(params):

@@ -72,9 +72,7 @@ def test_yaw_acts_through_beta_within_the_servo_limits(params, control_defaults)
 def test_closed_loop_levels_a_rigid_base(params, control_defaults, law):
     """Signs end to end: PD law -> allocation -> reaction torque on a rigid body brings
     the paper's drop case (roll 16, pitch -23 deg) towards level within the fall."""
-    alloc = TorqueAllocator(params, control_defaults['allocation_regularization'],
-                            control_defaults['speed_balance_gain'],
-                            control_defaults['allocation_damping_nm'])
+    alloc = TorqueAllocator.from_mapping(params, control_defaults)
     inertia = np.array(params.base_inertia_kg_m2) + 4 * params.wheel_module_mass_kg * np.array(
         [(params.track_m / 2) ** 2, (params.wheelbase_m / 2) ** 2, 0.0])
     angles = np.radians([16.0, -23.0])
@@ -90,3 +88,25 @@ def test_closed_loop_levels_a_rigid_base(params, control_defaults, law):
         angles += rates * dt
         speeds += r.wheel_torque_nm / params.wheel_spin_inertia_kg_m2 * dt
     assert np.all(np.abs(np.degrees(angles)) < 2.5)
+
+
+def test_freefall_controller_allocates_at_the_measured_steering_and_off_is_zero(
+        params, control_defaults):
+    from agro_control.attitude_law import FreefallController
+    from agro_control.kinematics import reaction_matrix
+    ctl = FreefallController.from_mapping(params, control_defaults)
+    tilted = quat_from_euler(0.2, -0.3, 0.0)
+    ctl.reset(tilted)
+    half_swung = np.array([0.3, -0.3, 0.3, -0.3])          # wheels still swinging to 45 deg
+    step = ctl.step(0.0, tilted, (0.0, 0.0, 0.0), half_swung, np.zeros(4))
+    assert np.allclose(step.steering_used_rad, half_swung)
+    assert np.allclose(step.steering_rad, steering_from_alpha_beta(math.pi / 4, 0.0))
+    # the torques were chosen for the angles the wheels have, not the commanded ones
+    assert np.allclose(reaction_matrix(half_swung) @ step.wheel_torque_nm,
+                       step.allocation.achieved_torque_nm)
+    assert step.output.torque_nm[0] < 0 < step.output.torque_nm[1]   # roll back, pitch back
+    off = FreefallController.from_mapping(params, {**control_defaults, 'enabled': False})
+    off.reset(tilted)
+    step = off.step(0.0, tilted, (0.0, 0.0, 0.0), None, np.zeros(4))
+    assert not step.wheel_torque_nm.any() and step.allocation is None
+    assert np.allclose(step.steering_rad, steering_from_alpha_beta(math.pi / 4, 0.0))
