@@ -35,6 +35,7 @@ def write_bag(path: str, minutes: float) -> int:
 
     from agro_bringup.bag import BagWriter
     from agro_control.interfaces import COMMAND_QOS, SENSOR_QOS
+    from agro_control.msg_conv import time_from_ns
 
     n = int(minutes * 60.0 * IMU_RATE_HZ)
     period_ns = int(1e9 / IMU_RATE_HZ)
@@ -45,7 +46,7 @@ def write_bag(path: str, minutes: float) -> int:
         bag.add_topic('/wheels/command', 'agro_msgs/msg/WheelCommand', [COMMAND_QOS])
         for k in range(n):
             t_ns = 1_000_000_000 + k * period_ns
-            imu.header.stamp.sec, imu.header.stamp.nanosec = divmod(t_ns, 1_000_000_000)
+            imu.header.stamp = time_from_ns(t_ns)
             imu.linear_acceleration.z = 9.8 + 1e-3 * (k % 100)
             bag.write('/imu/data', serialize_message(imu), t_ns)
             cmd.header.stamp = imu.header.stamp

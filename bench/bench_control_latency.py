@@ -107,10 +107,10 @@ def measure(path: str, layout: str, executor_kind: str, rate_hz: float,
     import rclpy
     import rclpy.context
     from agro_msgs.msg import WheelCommand
-    from builtin_interfaces.msg import Time
     from sensor_msgs.msg import Imu
 
     from agro_control import interfaces as ifc
+    from agro_control.msg_conv import stamp_ns, time_from_ns
 
     ctx = rclpy.context.Context()
     rclpy.init(context=ctx)
@@ -132,7 +132,7 @@ def measure(path: str, layout: str, executor_kind: str, rate_hz: float,
 
     def on_wheels(msg: WheelCommand) -> None:
         now = time.perf_counter_ns()
-        key = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+        key = stamp_ns(msg.header.stamp)
         if key in sent and key not in latency_ns:
             latency_ns[key] = now - sent[key]
 
@@ -164,7 +164,7 @@ def measure(path: str, layout: str, executor_kind: str, rate_hz: float,
             return
         count[0] += 1
         ns = 1_000_000_000 + k * period_ns
-        msg.header.stamp = Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
+        msg.header.stamp = time_from_ns(ns)
         if k >= n_warm:
             measured.append(ns)
         sent[ns] = time.perf_counter_ns()

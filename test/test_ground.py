@@ -7,6 +7,7 @@ from nav_msgs.msg import Odometry
 
 from agro_bringup.graph import GraphRunner
 from agro_control import interfaces as io
+from agro_control.msg_conv import stamp_s
 from agro_msgs.msg import Mode
 
 
@@ -25,7 +26,7 @@ def drive(names_overrides, schedule, duration_s, timeout_s=240.0):
                                   io.LATCHED_QOS)
 
         def on_odom(msg):
-            t = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
+            t = stamp_s(msg.header.stamp)
             odom.append((t, msg.pose.pose.position.x, msg.twist.twist.linear.x))
         probe.create_subscription(Odometry, io.SIM_ODOM_TOPIC, on_odom, io.SENSOR_QOS)
 

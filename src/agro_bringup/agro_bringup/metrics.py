@@ -31,21 +31,20 @@ from agro_control.robot_model import STANDARD_GRAVITY_M_S2, WHEEL_NAMES
 from agro_control.topic_names import (ATTITUDE_STATE_TOPIC, IMU_TOPIC, MODE_TOPIC,
                                       SIM_TOUCHDOWN_TOPIC, WHEEL_COMMAND_TOPIC,
                                       WHEEL_STATE_TOPIC)
+from agro_control.mode_machine import ModeState
+from agro_control.msg_conv import stamp_s
 from agro_control.rotations import euler_from_quat
+from agro_msgs.msg import WheelCommand
 import numpy as np
-
-G_M_S2 = STANDARD_GRAVITY_M_S2
-"""Standard gravity [m/s^2]: the unit of the acceleration figures."""
 
 SERIES_TOPICS: tuple[str, ...] = (IMU_TOPIC, MODE_TOPIC, WHEEL_COMMAND_TOPIC,
                                   WHEEL_STATE_TOPIC, ATTITUDE_STATE_TOPIC, SIM_TOUCHDOWN_TOPIC)
 """The topics a :class:`ThrowSeries` is built from."""
 
-MODE_NAMES: dict[int, str] = {0: 'GROUND', 1: 'FREEFALL', 2: 'LANDING', 3: 'FAULT'}
-"""agro_msgs/Mode state constants by value."""
+MODE_NAMES: dict[int, str] = {int(s): s.name for s in ModeState}
+"""agro_msgs/Mode state constants by value (the mode machine's states)."""
 
-WHEEL_MODE_TORQUE = 0
-"""agro_msgs/WheelCommand.MODE_TORQUE."""
+WHEEL_MODE_TORQUE = WheelCommand.MODE_TORQUE
 
 FIGURE_KEYS: tuple[str, ...] = (
     'release_time_s', 'touchdown_time_s', 'fall_duration_s', 'roll_deg_at_touchdown',
@@ -122,7 +121,7 @@ class ThrowSeries:
     @property
     def accel_g(self) -> np.ndarray:
         """(N,) |specific force| [g]."""
-        return np.linalg.norm(self.imu_accel_m_s2, axis=1) / G_M_S2 if len(self.imu_t_s) \
+        return np.linalg.norm(self.imu_accel_m_s2, axis=1) / STANDARD_GRAVITY_M_S2 if len(self.imu_t_s) \
             else _empty()
 
 
@@ -132,10 +131,8 @@ class ThrowSeries:
 def _stamp_s(msg: Any, fallback_ns: int) -> float:
     """header.stamp in seconds, or the log time when the stamp is zero."""
     header = getattr(msg, 'header', None)
-    if header is not None:
-        stamp = header.stamp
-        if stamp.sec != 0 or stamp.nanosec != 0:
-            return stamp.sec + stamp.nanosec * 1e-9
+    if header is not None and (header.stamp.sec != 0 or header.stamp.nanosec != 0):
+        return stamp_s(header.stamp)
     return fallback_ns * 1e-9
 
 

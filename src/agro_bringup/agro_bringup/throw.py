@@ -17,6 +17,7 @@ from agro_bringup.metrics import (MODE_NAMES, SERIES_TOPICS, SeriesBuilder, Thro
 from agro_bringup.msgdefs import message_class
 from agro_bringup.recorder_node import TOPIC_TABLE
 from agro_control import interfaces as io
+from agro_control.msg_conv import stamp_s
 from agro_msgs.msg import Touchdown
 from agro_sim.scenarios import Scenario, get_scenario, with_overrides
 
@@ -97,7 +98,7 @@ class Collector:
             elif topic == io.SIM_TOUCHDOWN_TOPIC:
                 self.touchdown = msg
             elif topic == io.IMU_TOPIC:
-                self.sim_time_s = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
+                self.sim_time_s = stamp_s(msg.header.stamp)
         return on_message
 
     @property

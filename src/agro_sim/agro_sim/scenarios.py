@@ -12,9 +12,12 @@ import math
 from typing import Optional
 
 from agro_control.kinematics import steering_from_alpha_beta
+from agro_control.robot_model import node_defaults
 
-FREEFALL_ALPHA_RAD = math.pi / 4.0
-"""The paper's freefall steering alpha (beta = 0): delta = (a, -a, a, -a)."""
+FREEFALL_ALPHA_RAD = float(node_defaults('control.yaml', 'attitude_controller')[
+    'freefall_alpha_rad'])
+"""The freefall steering alpha the attitude controller uses (control.yaml; the paper's
+pi/4), beta = 0: delta = (a, -a, a, -a)."""
 
 FREEFALL_STEERING_RAD: tuple[float, float, float, float] = tuple(
     float(d) for d in steering_from_alpha_beta(FREEFALL_ALPHA_RAD, 0.0))  # type: ignore
