@@ -84,10 +84,9 @@ _SMALL = 64  # below this many vectors one einsum call beats component arithmeti
 
 def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Cross product over the last axis, fast for both one robot and large batches."""
-    shape = np.broadcast_shapes(a.shape, b.shape)
-    if np.prod(shape[:-1]) <= _SMALL:
+    if max(a.size, b.size) <= 3 * _SMALL:   # (a cheap test: it runs ~25 times a step)
         return np.einsum('ijk,...j,...k->...i', _LEVI_CIVITA, a, b)
-    out = np.empty(shape)
+    out = np.empty(np.broadcast_shapes(a.shape, b.shape))
     out[..., 0] = a[..., 1] * b[..., 2] - a[..., 2] * b[..., 1]
     out[..., 1] = a[..., 2] * b[..., 0] - a[..., 0] * b[..., 2]
     out[..., 2] = a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]
@@ -108,8 +107,8 @@ def to_base(rot: np.ndarray, v: np.ndarray) -> np.ndarray:
     return np.matmul(v, rot)
 
 
-def _solve3(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Solve a x = b for batches of 3x3 systems by the cofactor inverse."""
+def _inverse3(a: np.ndarray) -> np.ndarray:
+    """Inverses of a batch of 3x3 matrices (..., 3, 3) by cofactors."""
     c00 = a[..., 1, 1] * a[..., 2, 2] - a[..., 1, 2] * a[..., 2, 1]
     c01 = a[..., 1, 2] * a[..., 2, 0] - a[..., 1, 0] * a[..., 2, 2]
     c02 = a[..., 1, 0] * a[..., 2, 1] - a[..., 1, 1] * a[..., 2, 0]
@@ -120,10 +119,9 @@ def _solve3(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     c21 = a[..., 0, 2] * a[..., 1, 0] - a[..., 0, 0] * a[..., 1, 2]
     c22 = a[..., 0, 0] * a[..., 1, 1] - a[..., 0, 1] * a[..., 1, 0]
     det = a[..., 0, 0] * c00 + a[..., 0, 1] * c01 + a[..., 0, 2] * c02
-    b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
-    return np.stack([c00 * b0 + c10 * b1 + c20 * b2,
-                     c01 * b0 + c11 * b1 + c21 * b2,
-                     c02 * b0 + c12 * b1 + c22 * b2], axis=-1) / det[..., None]
+    adj = np.stack([np.stack([c00, c10, c20], axis=-1), np.stack([c01, c11, c21], axis=-1),
+                    np.stack([c02, c12, c22], axis=-1)], axis=-2)
+    return adj / det[..., None, None]
 
 
 @dataclasses.dataclass
@@ -191,6 +189,10 @@ class Dynamics:
         self.gravity_w = np.array([0.0, 0.0, -STANDARD_GRAVITY_M_S2])
         self.imu_b = np.asarray(robot.imu_position_m, dtype=float)
         self._geometry_cache: Optional[tuple] = None
+        # may_touch: how far below the CoM a wheel can reach, and the highest ground
+        self._reach_m = float(np.max(np.linalg.norm(self.steer_pos_b, axis=1))) + self.c_m \
+            + self.r_wheel_m + 0.05
+        self._top_m = max([self.terrain.ledge_height_m, 0.0] + [b[2] for b in self.terrain.bumps])
         # the chassis underside: a plate at z = -chassis_bottom_m, sampled at its corners,
         # edge midpoints and centre for floor contact (belly landings, bumps)
         hx, hy = robot.chassis_half_size_m
@@ -240,19 +242,21 @@ class Dynamics:
         h_steer = (self.m_base_kg * _cross(r_c, r_c_dot)        # (-r_c) x (-r_c_dot)
                    + self.m_wheel_kg * _cross(rho, rho_dot).sum(axis=1))
         h_steer[:, 2] += self.j_diam * delta_dot.sum(axis=1)
-        return axle, r_c, r_c_dot, rho, rho_dot, j_sys, nn, h_steer
+        # Omega = (J_sys - J_spin sum n n^T)^-1 (...): the matrix moves only with the steering
+        j_rate_inv = _inverse3(j_sys - self.j_spin * nn)
+        return axle, r_c, r_c_dot, rho, rho_dot, j_sys, h_steer, j_rate_inv
 
     def kinematics(self, st: State, delta: Optional[np.ndarray] = None,
                    delta_dot: Optional[np.ndarray] = None) -> Kinematics:
         """Rates, wheel speeds and geometry of a state (steering may be overridden)."""
         delta = st.delta if delta is None else delta
         delta_dot = st.delta_dot if delta_dot is None else delta_dot
-        axle, r_c, r_c_dot, rho, rho_dot, j_sys, nn, h_steer = self._mass_geometry(
+        axle, r_c, r_c_dot, rho, rho_dot, j_sys, h_steer, j_rate_inv = self._mass_geometry(
             delta, delta_dot)
         rot = quat_to_matrix(st.q)
         h_b = to_base(rot, st.h_w)
         rhs = h_b - np.einsum('nwi,nw->ni', axle, st.p) - h_steer
-        omega_b = _solve3(j_sys - self.j_spin * nn, rhs)
+        omega_b = np.einsum('nij,nj->ni', j_rate_inv, rhs)
         wheel_speed = st.p / self.j_spin - np.einsum('nwi,ni->nw', axle, omega_b)
         return Kinematics(rot, omega_b, wheel_speed, axle, r_c, r_c_dot, rho, rho_dot, j_sys,
                           h_steer)
@@ -261,7 +265,7 @@ class Dynamics:
                            wheel_speed: np.ndarray) -> np.ndarray:
         """Total angular momentum about the CoM (world) from rates, computed directly:
         J_sys Omega + sum J_spin omega_i n_i + h_steer, rotated to the world."""
-        axle, _, _, _, _, j_sys, _, h_steer = self._mass_geometry(st.delta, st.delta_dot)
+        axle, _, _, _, _, j_sys, h_steer, _ = self._mass_geometry(st.delta, st.delta_dot)
         h_b = (np.einsum('nij,nj->ni', j_sys, omega_b)
                + self.j_spin * np.einsum('nw,nwi->ni', wheel_speed, axle) + h_steer)
         return to_world(quat_to_matrix(st.q), h_b)
@@ -424,11 +428,7 @@ class Dynamics:
     # ----------------------------------------------------------------- derivatives
     def may_touch(self, st: State) -> bool:
         """False when no wheel of any robot can reach the ground (skips contact work)."""
-        reach = float(np.max(np.linalg.norm(self.steer_pos_b, axis=1))) + self.c_m \
-            + self.r_wheel_m + 0.05
-        top = max([self.terrain.ledge_height_m, 0.0]
-                  + [b[2] for b in self.terrain.bumps])
-        return bool(np.min(st.x_c[:, 2]) - reach <= top)
+        return bool(np.min(st.x_c[:, 2]) - self._reach_m <= self._top_m)
 
     def derivatives(self, st: State, mode: np.ndarray, setpoint: np.ndarray,
                     kin: Optional[Kinematics] = None, touch: bool = True):

@@ -7,6 +7,7 @@ across the whole width, each ``(start_x_m, length_m, height_m)``.
 from __future__ import annotations
 
 import dataclasses
+import functools
 from typing import Sequence
 
 import numpy as np
@@ -32,17 +33,21 @@ class Terrain:
         """True when a raised floor ends at ledge_edge_x_m."""
         return self.ledge_height_m > 0.0
 
+    @functools.cached_property
+    def _bump_columns(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        b = np.asarray(self.bumps, dtype=float).reshape(-1, 3)
+        return b[:, 0], b[:, 1], b[:, 2]
+
     def bump_height_m(self, x_m: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Bump height above the floor and its slope dh/dx at x (any shape)."""
-        h = np.zeros_like(x_m)
-        slope = np.zeros_like(x_m)
-        for start, length, height in self.bumps:
-            phase = (x_m - start) / length
-            inside = (phase >= 0.0) & (phase <= 1.0)
-            arg = 2.0 * np.pi * phase
-            h = h + np.where(inside, 0.5 * height * (1.0 - np.cos(arg)), 0.0)
-            slope = slope + np.where(inside, 0.5 * height * np.sin(arg) * 2.0 * np.pi / length,
-                                     0.0)
+        if not self.bumps:
+            return np.zeros_like(x_m), np.zeros_like(x_m)
+        start, length, height = self._bump_columns
+        phase = (np.asarray(x_m)[..., None] - start) / length          # (..., B)
+        inside = (phase >= 0.0) & (phase <= 1.0)
+        arg = 2.0 * np.pi * phase
+        h = np.where(inside, 0.5 * height * (1.0 - np.cos(arg)), 0.0).sum(axis=-1)
+        slope = np.where(inside, height * np.pi / length * np.sin(arg), 0.0).sum(axis=-1)
         return h, slope
 
     def height_m(self, x_m: np.ndarray) -> np.ndarray:

@@ -114,15 +114,20 @@ def test_flat_drop_lands_on_all_wheels_penetrates_little_and_comes_to_rest():
     while sim.touchdown() is None:
         sim.step()
     t_touch = sim.time_s
-    sim.step(1000)
+
+    def at_rest():
+        _, vel = sim.base_pose()
+        return np.linalg.norm(vel) < 0.01 and np.linalg.norm(sim.kin.omega_b) < 0.01
+
+    while not at_rest() and sim.time_s - t_touch < 2.0:
+        sim.step(10)
+    assert sim.time_s - t_touch <= 1.0                  # at rest within 1 s of touchdown
     td = sim.touchdown()
     assert td.peak_accel_g > 3.0
     assert td.max_penetration_m < 0.02
     assert td.contact_spread_s < 0.002
-    assert sim.time_s - t_touch <= 1.0
-    _, vel = sim.base_pose()
-    assert np.linalg.norm(vel) < 0.01
-    assert np.linalg.norm(sim.kin.omega_b) < 0.01
+    sim.step(200)
+    assert at_rest()                                    # and stays there
 
 
 def test_drop_onto_one_wheel_reports_that_wheel_first():
@@ -184,14 +189,20 @@ def test_drive_off_the_ledge_leaves_it_ballistic():
 
 
 def test_batch_matches_single_throws():
-    scs = [dataclasses.replace(get_scenario('drop'), hold_time_s=0.0, roll_rad=r)
-           for r in (0.1, 0.2, 0.3)]
+    """20 throws in one batch (past _SMALL, so the arithmetic takes the large-batch paths)
+    through landing and rolling, against three of them stepped alone."""
+    scs = [dataclasses.replace(get_scenario('drop'), hold_time_s=0.0, height_m=0.1,
+                               roll_rad=0.01 * i) for i in range(20)]
     batch = Simulation(ROBOT, scs)
-    batch.set_wheel_command(MODE_TORQUE, np.array([[2.0, -1.0, 1.5, 0.0]] * 3))
-    batch.step(200)
-    for i, sc in enumerate(scs):
-        one = Simulation(ROBOT, [sc])
+    batch.set_wheel_command(MODE_TORQUE, np.array([[2.0, -1.0, 1.5, 0.0]] * len(scs)))
+    batch.step(300)
+    assert np.isfinite(batch.touchdown_time_s).all()       # every robot has landed
+    for i in (0, 7, 19):
+        one = Simulation(ROBOT, [scs[i]])
         one.set_wheel_command(MODE_TORQUE, np.array([[2.0, -1.0, 1.5, 0.0]]))
-        one.step(200)
+        one.step(300)
         assert np.allclose(one.state.q[0], batch.state.q[i], atol=1e-12)
+        assert np.allclose(one.state.x_c[0], batch.state.x_c[i], atol=1e-12)
         assert np.allclose(one.kin.wheel_speed[0], batch.kin.wheel_speed[i], atol=1e-9)
+
+

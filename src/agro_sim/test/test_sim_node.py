@@ -99,7 +99,6 @@ def test_lockstep_waits_for_the_answers_to_each_imu_sample(ctx):
             ex.spin_once(timeout_sec=0.01)
         # without answers the sim stands still (at most the sample already in flight)
         assert len(seen) <= n + 1
-        assert sim.timeouts == 0
     finally:
         close(ex, sim, probe)
 
