@@ -71,8 +71,13 @@ def _frames(seed: int, n: int) -> list[bytes]:
 
 
 @settings(max_examples=300, deadline=None)
-@given(st.binary(max_size=3000), st.integers(1, 80))
+@given(st.lists(st.one_of(st.binary(max_size=80),
+                          st.integers(0, 2 ** 32 - 1).map(lambda seed: _frames(seed, 1)[0])),
+                max_size=40).map(b''.join),
+       st.integers(1, 80))
 def test_fuzz_random_bytes_never_raise(data, chunk):
+    """Random bytes with whole frames among them: never raises, and every frame that comes
+    out was on the wire."""
     parser = codec.SbusParser()
     out = []
     for i in range(0, len(data), chunk):

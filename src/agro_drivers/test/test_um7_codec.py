@@ -252,8 +252,14 @@ def _random_packets(rng: random.Random, n: int) -> list[bytes]:
     return out
 
 
+_PACKET = st.integers(0, 2 ** 32 - 1).map(lambda seed: _random_packets(random.Random(seed), 1)[0])
+_NOISE_AND_PACKETS = st.lists(st.one_of(st.binary(max_size=60), _PACKET), max_size=40).map(
+    b''.join)
+"""Random bytes with whole packets among them (random bytes alone almost never hold one)."""
+
+
 @settings(max_examples=300, deadline=None)
-@given(st.binary(max_size=2000), st.lists(st.integers(1, 64), max_size=20))
+@given(_NOISE_AND_PACKETS, st.lists(st.integers(1, 64), max_size=20))
 def test_fuzz_random_bytes_never_raise_and_only_checked_packets_come_out(data, cuts):
     parser = codec.Um7Parser()
     out = []
