@@ -94,11 +94,13 @@ class Um7Device:
         """One loop turn: (re)configure if needed, read and dispatch, run queued commands."""
         link = self.link
         data = link.read()
-        if data:
-            self._dispatch(data)
-        if link.is_open and link.generation != self._configured_generation:
+        new_connection = link.is_open and link.generation != self._configured_generation
+        if new_connection:   # forget the old connection's partial packet before new bytes
             self._configured_generation = link.generation
             self.parser.reset()
+        if data:
+            self._dispatch(data)
+        if new_connection:
             self.configure()
         while True:
             try:

@@ -12,6 +12,7 @@ import queue
 import time
 from typing import Any, Optional
 
+import numpy as np
 from agro_control.interfaces import (DIAGNOSTICS_TOPIC, IMU_FRAME, IMU_RESET_EKF_SERVICE,
                                      IMU_RPY_TOPIC, IMU_TEMPERATURE_TOPIC, IMU_TOPIC,
                                      IMU_ZERO_GYROS_SERVICE, COMMAND_QOS, SENSOR_QOS)
@@ -90,6 +91,10 @@ class Um7Driver(Node):
             raise ValueError(f'accel_unit must be one of {ACCEL_UNITS}, got {self.accel_unit!r}')
         self._accel_scale = STANDARD_GRAVITY_M_S2 if self.accel_unit == 'g' else 1.0
         self.converter = codec.FrameConverter(*mount)
+        # REP-145 diagonal covariances, the same for every message
+        self._cov_gyro, self._cov_accel, self._cov_orientation = (
+            np.diag([sd ** 2] * 3).ravel() for sd in (self.gyro_stddev, self.accel_stddev,
+                                                      self.orientation_stddev))
 
         config = Um7Config(int(round(rate_hz)), int(round(euler_rate_hz)),
                            int(round(temperature_rate_hz)), zero_gyros, command_timeout_s,
@@ -189,22 +194,19 @@ class Um7Driver(Node):
         msg.header.frame_id = self.frame_id
         gx, gy, gz = self.converter.vector([math.radians(g) for g in gyro_deg_s])
         msg.angular_velocity.x, msg.angular_velocity.y, msg.angular_velocity.z = gx, gy, gz
-        gv = self.gyro_stddev ** 2
-        msg.angular_velocity_covariance = [gv, 0.0, 0.0, 0.0, gv, 0.0, 0.0, 0.0, gv]
+        msg.angular_velocity_covariance = self._cov_gyro
         if self._accel is not None:
             ax, ay, az = self._accel
             msg.linear_acceleration.x, msg.linear_acceleration.y = ax, ay
             msg.linear_acceleration.z = az
-            av = self.accel_stddev ** 2
-            msg.linear_acceleration_covariance = [av, 0.0, 0.0, 0.0, av, 0.0, 0.0, 0.0, av]
+            msg.linear_acceleration_covariance = self._cov_accel
         else:
             msg.linear_acceleration_covariance[0] = -1.0   # REP-145: not reported yet
         if self._quat is not None:
             w, x, y, z = self._quat
             msg.orientation.w, msg.orientation.x = w, x
             msg.orientation.y, msg.orientation.z = y, z
-            ov = self.orientation_stddev ** 2
-            msg.orientation_covariance = [ov, 0.0, 0.0, 0.0, ov, 0.0, 0.0, 0.0, ov]
+            msg.orientation_covariance = self._cov_orientation
         else:
             msg.orientation_covariance[0] = -1.0
         self.imu_pub.publish(msg)
