@@ -5,7 +5,7 @@ import math
 import random
 import struct
 
-from hypothesis import given, settings, strategies as st
+from hypothesis import assume, example, given, settings, strategies as st
 import pytest
 
 from agro_drivers import um7_codec as codec
@@ -295,6 +295,7 @@ def test_fuzz_garbage_between_packets_recovers_every_packet(seed, garbage, chunk
 
 
 @settings(max_examples=300, deadline=None)
+@example(seed=105, n=16, damage=[(16077, 0, True)])      # the invisible cut, found by hypothesis
 @given(st.integers(0, 2 ** 32 - 1), st.integers(5, 30),
        st.lists(st.tuples(st.integers(0, 10 ** 6), st.integers(0, 7), st.booleans()),
                 min_size=1, max_size=5))
@@ -311,6 +312,12 @@ def test_fuzz_bit_flips_and_truncation_lose_only_the_damaged_packets(seed, n, da
             pkt[(where // n) % len(pkt)] ^= 1 << bit
         damaged[k] = bytes(pkt)
     stream = b''.join(damaged.get(k, p) for k, p in enumerate(packets))
+    # a damage the bytes cannot show: a packet cut by its last byte, when the next packet
+    # starts with that byte, still stands whole on the wire (and the next one lost its sync)
+    pos = 0
+    for k, p in enumerate(packets):
+        assume(k not in damaged or stream[pos:pos + len(p)] != p)
+        pos += len(damaged.get(k, p))
     # a live stream goes on: a truncated packet claiming a long batch holds the parser until
     # that many bytes have arrived, then its checksum fails and the parser resyncs
     stream += bytes(codec.MAX_PACKET_LEN)
