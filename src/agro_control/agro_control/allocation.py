@@ -39,15 +39,22 @@ _MAX_ITERATIONS_PER_VARIABLE = 8
 far fewer; the cap only guards against round-off cycling)."""
 
 
+def wheel_torque_limits(w_rad_s: float, tau_max_nm: float,
+                        no_load_rad_s: float) -> tuple[float, float]:
+    """(lower, upper) torque [N m] of one hub motor spinning at ``w_rad_s`` (back-EMF taper
+    in the direction of motion, the full limit for braking)."""
+    taper = min(max(1.0 - abs(w_rad_s) / no_load_rad_s, 0.0), 1.0)
+    return (-tau_max_nm * taper if w_rad_s < 0.0 else -tau_max_nm,
+            tau_max_nm * taper if w_rad_s > 0.0 else tau_max_nm)
+
+
 def wheel_torque_bounds(params: RobotParams,
                         wheel_speed_rad_s: Sequence[float]) -> tuple[np.ndarray, np.ndarray]:
     """Per-wheel torque limits (lower, upper) [N m] at the given spin speeds [rad/s]."""
-    w = as_array(wheel_speed_rad_s)
-    tau_max = params.motor_torque_limit_nm
-    taper = np.clip(1.0 - np.abs(w) / params.motor_no_load_speed_rad_s, 0.0, 1.0)
-    upper = np.where(w > 0.0, tau_max * taper, tau_max)
-    lower = np.where(w < 0.0, -tau_max * taper, -tau_max)
-    return lower, upper
+    limits = [wheel_torque_limits(w, params.motor_torque_limit_nm,
+                                  params.motor_no_load_speed_rad_s)
+              for w in as_array(wheel_speed_rad_s).tolist()]
+    return np.array([lo for lo, _ in limits]), np.array([hi for _, hi in limits])
 
 
 def _solve_spd(a: list[list[float]], b: list[float]) -> list[float]:
@@ -76,12 +83,12 @@ def _solve_spd(a: list[list[float]], b: list[float]) -> list[float]:
     return x
 
 
-def solve_box_qp(hessian: Sequence[Sequence[float]], linear: Sequence[float],
-                 lower: Sequence[float], upper: Sequence[float],
-                 start: Optional[Sequence[float]] = None,
-                 tol: float = 1e-10) -> tuple[np.ndarray, int]:
-    """Minimise ``0.5 x^T H x + c^T x`` subject to ``lower <= x <= upper`` (H symmetric
-    positive definite) by a primal active-set method. Returns (x, iterations).
+def solve_box_qp(h: list[list[float]], c: list[float], lo: list[float], hi: list[float],
+                 start: Optional[list[float]] = None,
+                 tol: float = 1e-10) -> tuple[list[float], int]:
+    """Minimise ``0.5 x^T H x + c^T x`` subject to ``lo <= x <= hi`` (H symmetric
+    positive definite) by a primal active-set method. Plain float lists in and out (it runs
+    once per IMU sample; numpy's per-call overhead would dominate). Returns (x, iterations).
 
     Each iteration moves from a feasible point towards the minimiser on the current face
     (variables in the working set fixed at their bounds) and either stops at the first bound
@@ -91,18 +98,6 @@ def solve_box_qp(hessian: Sequence[Sequence[float]], linear: Sequence[float],
     :param start: a starting point (clipped into the box); default: the box centre.
     :param tol: relative tolerance on the bound multipliers (units of the gradient).
     """
-    h = [[float(v) for v in row] for row in hessian]
-    c = [float(v) for v in linear]
-    lo = [float(v) for v in lower]
-    hi = [float(v) for v in upper]
-    x0 = None if start is None else [float(v) for v in start]
-    x, iterations = _box_qp(h, c, lo, hi, x0, tol)
-    return np.array(x), iterations
-
-
-def _box_qp(h: list[list[float]], c: list[float], lo: list[float], hi: list[float],
-            start: Optional[list[float]], tol: float) -> tuple[list[float], int]:
-    """:func:`solve_box_qp` on plain float lists (the allocator's hot path)."""
     n = len(c)
     x0 = [0.5 * (lo[i] + hi[i]) for i in range(n)] if start is None else start
     x = [min(max(x0[i], lo[i]), hi[i]) for i in range(n)]
@@ -212,9 +207,7 @@ class TorqueAllocator:
         w0 = self.params.motor_no_load_speed_rad_s
         lower, upper, pref = [0.0] * 4, [0.0] * 4, [0.0] * 4
         for i in range(4):
-            taper = min(max(1.0 - abs(w[i]) / w0, 0.0), 1.0)
-            upper[i] = tau_max * taper if w[i] > 0.0 else tau_max
-            lower[i] = -tau_max * taper if w[i] < 0.0 else -tau_max
+            lower[i], upper[i] = wheel_torque_limits(w[i], tau_max, w0)
             pref[i] = min(max(-self.speed_balance_gain * tau_max * w[i] / w0, lower[i]),
                           upper[i])
         eps = self.regularization
@@ -222,7 +215,7 @@ class TorqueAllocator:
                     for j in range(4)] for i in range(4)]
         linear = [-(row_x[i] * tx + row_y[i] * ty + eps * pref[i]) for i in range(4)]
         start = self._last if self._last is not None else pref
-        tau_list, iterations = _box_qp(hessian, linear, lower, upper, start, 1e-10)
+        tau_list, iterations = solve_box_qp(hessian, linear, lower, upper, start)
         tau = np.array(tau_list)
         self._last = tau_list
         tol = 1e-9 * tau_max

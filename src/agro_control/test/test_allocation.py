@@ -40,6 +40,8 @@ def test_optimal_against_a_brute_force_grid(params, allocator):
         t = rng.uniform(-60.0, 60.0, 2)
         w = rng.uniform(-150.0, 150.0, 4)
         r = allocator.allocate(t, d, w)
+        lo, hi = al.wheel_torque_bounds(params, w)        # the motor limits, not its own
+        assert np.allclose(r.lower_nm, lo) and np.allclose(r.upper_nm, hi)
         assert np.all(r.wheel_torque_nm >= r.lower_nm - 1e-9)
         assert np.all(r.wheel_torque_nm <= r.upper_nm + 1e-9)
         grid = np.array(np.meshgrid(*[np.linspace(r.lower_nm[i], r.upper_nm[i], 21)
