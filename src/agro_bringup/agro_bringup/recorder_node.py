@@ -12,10 +12,11 @@ Parameters (all read once at start):
 
 - ``output`` (string, default ``agro_<UTC timestamp>`` in the working directory): the bag
   directory to create; it must not exist (or be empty).
-- ``topics`` (string array, default :data:`DEFAULT_TOPICS`): topics to record. The
-  defaults have a fixed type and QoS; other topics are subscribed once graph discovery
-  shows a publisher (type and QoS adapted to the publishers).
-- ``flush_period_s`` (double, default 0.5): the wall-clock period of bag flushes [s].
+- ``topics`` (string array, default from config/recorder.yaml): topics to record. Those
+  in :data:`TOPIC_TABLE` have a fixed type and QoS; other topics are subscribed once graph
+  discovery shows a publisher (type and QoS adapted to the publishers).
+- ``flush_period_s`` (double, default from config/recorder.yaml): the wall-clock period of
+  bag flushes [s].
 """
 from __future__ import annotations
 
@@ -23,13 +24,14 @@ import os
 from typing import Any, Optional
 
 from agro_control import interfaces as itf
+from agro_control.ros_params import ParamSpec, declare_node_parameters
 import rclpy
 from rclpy.clock import Clock, ClockType
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
-from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor, ParameterType
+from rcl_interfaces.msg import ParameterDescriptor, ParameterType
 
 from .bag import BagError, BagWriter, default_bag_name
 from .msgdefs import message_class, MessageDefinitionError
@@ -54,13 +56,12 @@ TOPIC_TABLE: dict[str, tuple[str, QoSProfile]] = {
 }
 """Known AGRO topics: type and the QoS their publishers offer (agro_control.interfaces)."""
 
-DEFAULT_TOPICS: tuple[str, ...] = (
-    itf.IMU_TOPIC, itf.MODE_TOPIC, itf.WHEEL_COMMAND_TOPIC, itf.STEERING_COMMAND_TOPIC,
-    itf.WHEEL_STATE_TOPIC, itf.STEERING_STATE_TOPIC, itf.ATTITUDE_STATE_TOPIC,
-    itf.CMD_VEL_TOPIC, itf.SIM_ODOM_TOPIC, itf.SIM_TOUCHDOWN_TOPIC,
-)
-"""What ``agro report`` and the plots need (``/clock`` is not needed: the log time is
-already sim time under ``use_sim_time``)."""
+PARAMS = {
+    'topics': ParamSpec('topics to record; unknown ones are typed by graph discovery'),
+    'flush_period_s': ParamSpec('wall-clock period of bag flushes [s]; a crash loses at most '
+                                'this', 0.01, 60.0),
+}
+"""Declared with their defaults from config/recorder.yaml."""
 
 DISCOVERY_PERIOD_S = 1.0
 """How often topics outside TOPIC_TABLE are looked up in the graph [s]."""
@@ -98,16 +99,10 @@ class Recorder(Node):
         self.declare_parameter('output', default_bag_name(), ParameterDescriptor(
             type=ParameterType.PARAMETER_STRING, read_only=True,
             description='bag directory to create (relative to the working directory)'))
-        self.declare_parameter('topics', list(DEFAULT_TOPICS), ParameterDescriptor(
-            type=ParameterType.PARAMETER_STRING_ARRAY, read_only=True,
-            description='topics to record; unknown ones are typed by graph discovery'))
-        self.declare_parameter('flush_period_s', 0.5, ParameterDescriptor(
-            type=ParameterType.PARAMETER_DOUBLE, read_only=True,
-            description='wall-clock period of bag flushes [s]; a crash loses at most this',
-            floating_point_range=[FloatingPointRange(from_value=0.01, to_value=60.0)]))
+        p = declare_node_parameters(self, 'recorder.yaml', 'recorder', PARAMS)
         output = str(self.get_parameter('output').value)
-        self._rec_topics = [t for t in self.get_parameter('topics').value if t]
-        flush_period_s = float(self.get_parameter('flush_period_s').value)
+        self._rec_topics = [t for t in p['topics'] if t]
+        flush_period_s = float(p['flush_period_s'])
 
         self._rec_bag: Optional[BagWriter] = BagWriter(os.path.abspath(output))
         self._rec_subs: dict[str, Any] = {}

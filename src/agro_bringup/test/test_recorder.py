@@ -1,6 +1,7 @@
 """The recorder node in-process: what it records, with which QoS and which clock."""
 from agro_bringup.bag import BagReader
-from agro_bringup.recorder_node import DEFAULT_TOPICS, Recorder
+from agro_bringup.metrics import SERIES_TOPICS
+from agro_bringup.recorder_node import TOPIC_TABLE, Recorder
 from agro_control.interfaces import COMMAND_QOS, LATCHED_QOS, SENSOR_QOS
 from agro_msgs.msg import Mode, WheelCommand
 from builtin_interfaces.msg import Time
@@ -130,9 +131,11 @@ def test_parameters_and_defaults(tmp_path, graph, monkeypatch):
     monkeypatch.chdir(tmp_path)
     _, _, make_recorder = graph
     rec = make_recorder()
-    assert list(rec.get_parameter('topics').value) == list(DEFAULT_TOPICS)
-    assert '/clock' not in DEFAULT_TOPICS and '/imu/data' in DEFAULT_TOPICS
-    assert rec.get_parameter('flush_period_s').value == 0.5
+    topics = list(rec.get_parameter('topics').value)
+    # by default: everything agro report needs, each typed without waiting for discovery
+    assert set(SERIES_TOPICS) <= set(topics) and set(topics) <= set(TOPIC_TABLE)
+    assert '/clock' not in topics           # the log time already is sim time
+    assert 0.0 < rec.get_parameter('flush_period_s').value <= 1.0
     output = rec.get_parameter('output').value
     assert output.startswith('agro_') and rec.bag_path == str(tmp_path / output)
     for name in ('output', 'topics', 'flush_period_s'):
