@@ -160,6 +160,11 @@ class SeriesBuilder:
         self._modes: list[tuple[float, str]] = []
         self._touchdown: Optional[dict[str, Any]] = None
 
+    @property
+    def latest_mode(self) -> Optional[str]:
+        """The name of the last /mode taken (None before any)."""
+        return self._modes[-1][1] if self._modes else None
+
     def add(self, topic: str, msg: Any, log_time_ns: int = 0) -> None:
         """Take one message.
 

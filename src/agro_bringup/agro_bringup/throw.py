@@ -12,10 +12,10 @@ from geometry_msgs.msg import Twist
 from rclpy.node import Node
 
 from agro_bringup.graph import GraphRunner
-from agro_bringup.metrics import (MODE_NAMES, SERIES_TOPICS, SeriesBuilder, ThrowSeries,
+from agro_bringup.metrics import (SERIES_TOPICS, SeriesBuilder, ThrowSeries,
                                   compute_figures)
 from agro_bringup.msgdefs import message_class
-from agro_bringup.recorder_node import TOPIC_TABLE
+from agro_bringup.recorder_node import TOPIC_TABLE, adapted_qos
 from agro_control import interfaces as io
 from agro_control.msg_conv import stamp_s
 from agro_msgs.msg import Touchdown
@@ -81,21 +81,17 @@ class Collector:
     def __init__(self, node: Node) -> None:
         self.node = node
         self.builder = SeriesBuilder()
-        self.modes: list[tuple[float, str]] = []
         self.touchdown: Optional[Touchdown] = None
-        self.first_contact_s: Optional[float] = None
         self.sim_time_s = 0.0
         for topic in SERIES_TOPICS:       # typed and QoS'd like the recorder does
             type_name, qos = TOPIC_TABLE[topic]
-            node.create_subscription(message_class(type_name), topic, self._handler(topic), qos)
+            node.create_subscription(message_class(type_name), topic, self._handler(topic),
+                                     adapted_qos([qos]))
 
     def _handler(self, topic: str) -> Callable[[Any], None]:
         def on_message(msg: Any) -> None:
-            now_ns = self.node.get_clock().now().nanoseconds
-            self.builder.add(topic, msg, now_ns)
-            if topic == io.MODE_TOPIC:
-                self.modes.append((now_ns * 1e-9, MODE_NAMES.get(msg.state, str(msg.state))))
-            elif topic == io.SIM_TOUCHDOWN_TOPIC:
+            self.builder.add(topic, msg, self.node.get_clock().now().nanoseconds)
+            if topic == io.SIM_TOUCHDOWN_TOPIC:
                 self.touchdown = msg
             elif topic == io.IMU_TOPIC:
                 self.sim_time_s = stamp_s(msg.header.stamp)
@@ -104,7 +100,7 @@ class Collector:
     @property
     def mode(self) -> str:
         """The latest mode seen."""
-        return self.modes[-1][1] if self.modes else 'unknown'
+        return self.builder.latest_mode or 'unknown'
 
     def series(self) -> ThrowSeries:
         """The run so far as a series."""
@@ -149,12 +145,10 @@ def run_throw(opts: ThrowOptions, *, bag: Optional[str] = None,
         last_report = [0.0]
 
         def done() -> bool:
-            td = runner.nodes['sim'].sim.touchdown()  # type: ignore[attr-defined]
-            t = collector.sim_time_s
+            td, t = collector.touchdown, collector.sim_time_s
             if t >= opts.max_sim_time_s:
                 return True
-            return td is not None and t >= td.touchdown_time_s + opts.after_touchdown_s \
-                and collector.touchdown is not None
+            return td is not None and t >= td.touchdown_time + opts.after_touchdown_s
 
         def tick() -> None:
             now = time.monotonic()
