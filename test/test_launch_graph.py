@@ -112,6 +112,18 @@ def entry_of(node: Node) -> dict[str, Any]:
 
 
 LAUNCH_FILES = {'sim': 'sim.launch.py', 'robot': 'robot.launch.py'}
+LAUNCH_ARGUMENT_KEYS = {'scenario', 'armed_on_start'}   # set by launch arguments instead
+
+
+def _flatten(params: dict, prefix: str = '') -> dict:
+    """Nested ros__parameters as ROS parameter names (robot: {a: 1} -> robot.a)."""
+    out = {}
+    for key, value in params.items():
+        if isinstance(value, dict):
+            out.update(_flatten(value, f'{prefix}{key}.'))
+        else:
+            out[f'{prefix}{key}'] = value
+    return out
 
 
 @pytest.mark.parametrize('graph_name', sorted(LAUNCH_FILES))
@@ -130,13 +142,30 @@ def test_sim_launch_matches_the_in_process_runner(describe):
                                use_sim_time=True)
     try:
         assert entries == graph.runner_entries(runner)
-        # the launch arguments land on parameters those nodes really declare
+        checked = 0
         for node in node_actions(describe('sim.launch.py')):
-            built = runner.nodes[node.kwargs['name']]
+            name = node.kwargs['name']
+            built = runner.nodes[name]
             for params in node.kwargs['parameters']:
                 if isinstance(params, dict):
+                    # the launch arguments land on parameters those nodes really declare
                     for key in params:
-                        assert built.has_parameter(key), (node.kwargs['name'], key)
+                        assert built.has_parameter(key), (name, key)
+                    continue
+                # every value of each file the launch passes is in effect in the runner's
+                # node: the runner really loaded the same files
+                with open(params, encoding='utf-8') as f:
+                    doc = yaml.safe_load(f)
+                for section in ('/**', name):
+                    flat = _flatten(doc.get(section, {}).get('ros__parameters', {}))
+                    for key, value in flat.items():
+                        if key in LAUNCH_ARGUMENT_KEYS:
+                            continue
+                        got = built.get_parameter(key).value
+                        assert list(got) == value if isinstance(value, list) else \
+                            got == value, (name, key, got, value)
+                        checked += 1
+        assert checked > 50        # robot.yaml alone is 20 values per node
     finally:
         runner.close()
 
