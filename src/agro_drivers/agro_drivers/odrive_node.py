@@ -9,7 +9,6 @@ sends setpoints as soon as they arrive, feeds the watchdog when commands pause, 
 """
 from __future__ import annotations
 
-import queue
 from typing import Any, Optional
 
 from agro_control.interfaces import (COMMAND_QOS, DIAGNOSTICS_TOPIC, SENSOR_QOS,
@@ -77,13 +76,13 @@ class OdriveDriver(Node):
         self.diag_pub = self.create_publisher(DiagnosticArray, DIAGNOSTICS_TOPIC, COMMAND_QOS)
         self.create_subscription(WheelCommand, WHEEL_COMMAND_TOPIC, self._on_command,
                                  COMMAND_QOS)
-        self._queue: 'queue.Queue[tuple[Any, list[AxisFeedback]]]' = queue.Queue(QUEUE_MAX)
-        self._wake = self.create_guard_condition(self._drain)
+        self._handoff = ros_common.WorkerHandoff(self, self._publish_feedback, QUEUE_MAX)
         self.link = SerialLink(port, baud, self.get_logger(), name=self.get_name())
         config = OdriveConfig(watchdog_s, 1.0 / feedback_hz, error_period_s, reply_timeout_s,
                               command_timeout_s)
         self.device = OdriveDevice(self.link, config, self.get_logger(),
-                                   lambda: self.get_clock().now(), self._enqueue)
+                                   lambda: self.get_clock().now(),
+                                   lambda stamp, feedback: self._handoff.put((stamp, feedback)))
         self.create_timer(diag_period_s, self._publish_diagnostics)
         self._thread = StoppableThread(f'{self.get_name()}_io', self.device.step,
                                        self.get_logger())
@@ -119,28 +118,17 @@ class OdriveDriver(Node):
             lines.append(sp.line)
         self.device.submit(lines)
 
-    def _enqueue(self, stamp: Any, feedback: list[AxisFeedback]) -> None:
-        try:
-            self._queue.put_nowait((stamp, feedback))
-        except queue.Full:
-            pass
-        self._wake.trigger()
-
-    def _drain(self) -> None:
-        while True:
-            try:
-                stamp, feedback = self._queue.get_nowait()
-            except queue.Empty:
-                return
-            msg = JointState()
-            msg.header.stamp = stamp.to_msg()
-            msg.name = list(self.wheels)
-            msg.position = [codec.turns_to_rad(f.position_turns) * s
-                            for f, s in zip(feedback, self.directions)]
-            msg.velocity = [codec.turns_to_rad(f.velocity_turns_s) * s
-                            for f, s in zip(feedback, self.directions)]
-            msg.effort = [0.0 if self.device.fault else e for e in self._effort_nm]
-            self.state_pub.publish(msg)
+    def _publish_feedback(self, item: tuple[Any, list[AxisFeedback]]) -> None:
+        stamp, feedback = item
+        msg = JointState()
+        msg.header.stamp = stamp.to_msg()
+        msg.name = list(self.wheels)
+        msg.position = [codec.turns_to_rad(f.position_turns) * s
+                        for f, s in zip(feedback, self.directions)]
+        msg.velocity = [codec.turns_to_rad(f.velocity_turns_s) * s
+                        for f, s in zip(feedback, self.directions)]
+        msg.effort = [0.0 if self.device.fault else e for e in self._effort_nm]
+        self.state_pub.publish(msg)
 
     def _publish_diagnostics(self) -> None:
         dev = self.device
@@ -154,7 +142,8 @@ class OdriveDriver(Node):
             level, message = ros_common.OK, 'running'
         values: dict[str, Any] = {
             'port': self.link.port, 'port_open': self.link.is_open,
-            'port_losses': self.link.losses, 'wheels': ','.join(self.wheels),
+            'port_losses': self.link.losses, 'queue_dropped': self._handoff.dropped,
+            'wheels': ','.join(self.wheels),
             'fault': dev.fault, 'polls': dev.polls, 'setpoints_sent': dev.sent_setpoints,
             'watchdog_feeds': dev.watchdog_feeds, 'reply_timeouts': dev.reply_timeouts,
             'bad_replies': dev.bad_replies, 'device_messages': dev.device_messages,

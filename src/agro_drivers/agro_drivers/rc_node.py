@@ -9,7 +9,6 @@ asynchronously; a disarm that fails is retried.
 """
 from __future__ import annotations
 
-import queue
 import time
 from typing import Any, Optional
 
@@ -77,8 +76,7 @@ class RcBridge(Node):
         self.cmd_pub = self.create_publisher(Twist, CMD_VEL_TOPIC, COMMAND_QOS)
         self.diag_pub = self.create_publisher(DiagnosticArray, DIAGNOSTICS_TOPIC, COMMAND_QOS)
         self.arm_client = self.create_client(SetBool, ARM_SERVICE)
-        self._queue: 'queue.Queue[codec.SbusFrame]' = queue.Queue(QUEUE_MAX)
-        self._wake = self.create_guard_condition(self._drain)
+        self._handoff = ros_common.WorkerHandoff(self, self._handle, QUEUE_MAX)
         self._last_frame_mono: Optional[float] = None
         self._lost_since: Optional[float] = None
         self._switch_prev: Optional[bool] = None
@@ -109,24 +107,9 @@ class RcBridge(Node):
             self.parser.reset()
         if not data:
             return
-        frames = self.parser.feed(data)
-        for frame in frames:
-            try:
-                self._queue.put_nowait(frame)
-            except queue.Full:
-                break
-        if frames:
-            self._wake.trigger()
+        self._handoff.put_many(self.parser.feed(data))
 
     # --- executor thread -----------------------------------------------------------------------
-    def _drain(self) -> None:
-        while True:
-            try:
-                frame = self._queue.get_nowait()
-            except queue.Empty:
-                return
-            self._handle(frame)
-
     def _handle(self, frame: codec.SbusFrame) -> None:
         now = time.monotonic()
         self.frames += 1
@@ -230,7 +213,8 @@ class RcBridge(Node):
         else:
             level, message = ros_common.OK, 'receiving'
         values = {'port': self.link.port, 'port_open': self.link.is_open,
-                  'port_losses': self.link.losses, 'frames': st.frames,
+                  'port_losses': self.link.losses,
+                  'queue_dropped': self._handoff.dropped, 'frames': st.frames,
                   'bad_frames': st.bad_frames, 'resyncs': st.resyncs,
                   'bytes_discarded': st.bytes_discarded, 'outages': self.failsafes}
         self.diag_pub.publish(ros_common.diagnostic_array(

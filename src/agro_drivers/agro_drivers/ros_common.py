@@ -1,7 +1,8 @@
 """ROS glue shared by the driver nodes: typed parameter declaration and diagnostics."""
 from __future__ import annotations
 
-from typing import Any, Mapping, Optional, Sequence
+import queue
+from typing import Any, Callable, Iterable, Mapping, Optional, Sequence
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
@@ -75,3 +76,45 @@ def check_length(name: str, values: Sequence[Any], n: int) -> None:
     """ValueError unless ``values`` has exactly ``n`` elements."""
     if len(values) != n:
         raise ValueError(f'parameter {name} needs {n} values, got {len(values)}')
+
+
+class WorkerHandoff:
+    """Hands items from a driver's worker thread to the executor thread: a bounded queue
+    and a guard condition. ``handler(item)`` runs in the executor, so publishing stays
+    there; the worker never blocks, and items that find the queue full are counted in
+    :attr:`dropped` (reported in the driver's diagnostics).
+
+    :param node: the node whose executor drains the queue.
+    :param handler: called once per item, in order, in the executor thread.
+    :param maxsize: queue bound (items, not bytes).
+    """
+
+    def __init__(self, node: Node, handler: Callable[[Any], None], maxsize: int) -> None:
+        self._queue: 'queue.Queue[Any]' = queue.Queue(maxsize)
+        self._handler = handler
+        self._wake = node.create_guard_condition(self._drain)
+        self.dropped = 0
+
+    def put(self, item: Any) -> None:
+        """From the worker: one item."""
+        self.put_many((item,))
+
+    def put_many(self, items: Iterable[Any]) -> None:
+        """From the worker: several items, one wake-up."""
+        any_item = False
+        for item in items:
+            any_item = True
+            try:
+                self._queue.put_nowait(item)
+            except queue.Full:
+                self.dropped += 1
+        if any_item:
+            self._wake.trigger()
+
+    def _drain(self) -> None:
+        while True:
+            try:
+                item = self._queue.get_nowait()
+            except queue.Empty:
+                return
+            self._handler(item)

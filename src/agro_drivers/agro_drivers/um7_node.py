@@ -8,7 +8,6 @@ on the port and publishing happens in the executor thread. Frames: see um7_codec
 from __future__ import annotations
 
 import math
-import queue
 import time
 from typing import Any, Optional
 
@@ -114,14 +113,12 @@ class Um7Driver(Node):
         self.create_service(Trigger, IMU_ZERO_GYROS_SERVICE, self._on_zero_gyros)
         self.create_service(Trigger, IMU_RESET_EKF_SERVICE, self._on_reset_ekf)
 
-        self._queue: 'queue.Queue[tuple[Any, codec.Um7Data]]' = queue.Queue(QUEUE_MAX)
-        self._wake = self.create_guard_condition(self._drain)
+        self._handoff = ros_common.WorkerHandoff(self, self._handle_item, QUEUE_MAX)
         self._accel: Optional[tuple[float, float, float]] = None
         self._quat: Optional[codec.Quat] = None
         self._health = 0
         self._temperature_c: Optional[float] = None
         self._euler_rate: Optional[tuple[float, float, float]] = None
-        self._dropped = 0
         self._published = 0
         self._last_publish_s: Optional[float] = None
         self._accel_check: list[float] = []
@@ -133,26 +130,15 @@ class Um7Driver(Node):
 
         self.link = SerialLink(port, baud, self.get_logger(), name='um7_driver')
         self.device = Um7Device(self.link, config, self.get_logger(),
-                                lambda: self.get_clock().now(), self._enqueue)
+                                lambda: self.get_clock().now(),
+                                lambda stamp, data: self._handoff.put((stamp, data)))
         self.create_timer(diag_period_s, self._publish_diagnostics)
         self._thread = StoppableThread('um7_io', self.device.step, self.get_logger())
         self._thread.start()
 
     # --- data path -----------------------------------------------------------------------
-    def _enqueue(self, stamp: Time, data: codec.Um7Data) -> None:
-        try:
-            self._queue.put_nowait((stamp, data))
-        except queue.Full:
-            self._dropped += 1
-        self._wake.trigger()
-
-    def _drain(self) -> None:
-        while True:
-            try:
-                stamp, data = self._queue.get_nowait()
-            except queue.Empty:
-                return
-            self._handle(stamp, data)
+    def _handle_item(self, item: tuple[Time, codec.Um7Data]) -> None:
+        self._handle(*item)
 
     def _handle(self, stamp: Time, data: codec.Um7Data) -> None:
         if data.quaternion_wxyz is not None:
@@ -282,7 +268,7 @@ class Um7Driver(Node):
             'packets': st.packets, 'data_packets': self.device.data_packets,
             'bad_checksums': st.bad_checksums, 'bad_headers': st.bad_headers,
             'resyncs': st.resyncs, 'bytes_discarded': st.bytes_discarded,
-            'imu_published': self._published, 'queue_dropped': self._dropped,
+            'imu_published': self._published, 'queue_dropped': self._handoff.dropped,
             'command_failures': self.device.command_failures,
             'health': f'0x{self._health:X}', 'temperature_c': self._temperature_c,
             'euler_rate_deg_s': self._euler_rate, 'accel_unit': self.accel_unit,
