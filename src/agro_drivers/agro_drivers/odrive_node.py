@@ -11,12 +11,11 @@ from __future__ import annotations
 
 from typing import Any, Optional
 
-from agro_control.interfaces import (COMMAND_QOS, DIAGNOSTICS_TOPIC, SENSOR_QOS,
+from agro_control.interfaces import (COMMAND_QOS, SENSOR_QOS,
                                      WHEEL_COMMAND_TOPIC, WHEEL_STATE_TOPIC)
 from agro_control.robot_model import WHEEL_NAMES
 from agro_control.ros_params import declare_robot_parameters
 from agro_msgs.msg import WheelCommand
-from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 
@@ -73,7 +72,6 @@ class OdriveDriver(Node):
         self.rejected = 0
 
         self.state_pub = self.create_publisher(JointState, WHEEL_STATE_TOPIC, SENSOR_QOS)
-        self.diag_pub = self.create_publisher(DiagnosticArray, DIAGNOSTICS_TOPIC, COMMAND_QOS)
         self.create_subscription(WheelCommand, WHEEL_COMMAND_TOPIC, self._on_command,
                                  COMMAND_QOS)
         self._handoff = ros_common.WorkerHandoff(self, self._publish_feedback, QUEUE_MAX)
@@ -83,7 +81,8 @@ class OdriveDriver(Node):
         self.device = OdriveDevice(self.link, config, self.get_logger(),
                                    lambda: self.get_clock().now(),
                                    lambda stamp, feedback: self._handoff.put((stamp, feedback)))
-        self.create_timer(diag_period_s, self._publish_diagnostics)
+        self.diagnostics = ros_common.LinkDiagnostics(self, self.link, 'odrive',
+                                                      self._diagnostics, diag_period_s)
         self._thread = StoppableThread(f'{self.get_name()}_io', self.device.step,
                                        self.get_logger())
         self._thread.start()
@@ -130,19 +129,16 @@ class OdriveDriver(Node):
         msg.effort = [0.0 if self.device.fault else e for e in self._effort_nm]
         self.state_pub.publish(msg)
 
-    def _publish_diagnostics(self) -> None:
+    def _diagnostics(self) -> tuple[bytes, str, dict[str, Any]]:
         dev = self.device
-        if not self.link.is_open:
-            level, message = ros_common.ERROR, f'port {self.link.port} not open'
-        elif dev.fault:
+        if dev.fault:
             level, message = ros_common.ERROR, f'axis error: {dev.fault_reason}'
         elif dev.reply_timeouts and dev.polls == 0:
             level, message = ros_common.WARN, 'board not answering'
         else:
             level, message = ros_common.OK, 'running'
         values: dict[str, Any] = {
-            'port': self.link.port, 'port_open': self.link.is_open,
-            'port_losses': self.link.losses, 'queue_dropped': self._handoff.dropped,
+            'queue_dropped': self._handoff.dropped,
             'wheels': ','.join(self.wheels),
             'fault': dev.fault, 'polls': dev.polls, 'setpoints_sent': dev.sent_setpoints,
             'watchdog_feeds': dev.watchdog_feeds, 'reply_timeouts': dev.reply_timeouts,
@@ -150,9 +146,7 @@ class OdriveDriver(Node):
             'clamped': self.clamped, 'rejected': self.rejected,
         }
         values.update({k: f'0x{v:X}' for k, v in dev.error_words.items()})
-        self.diag_pub.publish(ros_common.diagnostic_array(
-            self, [ros_common.status(self, f'odrive@{self.link.port}', level, message,
-                                     values)]))
+        return level, message, values
 
     def destroy_node(self) -> None:
         """Stop the worker, then zero torque and request IDLE."""

@@ -12,8 +12,7 @@ from __future__ import annotations
 import time
 from typing import Any, Optional
 
-from agro_control.interfaces import ARM_SERVICE, CMD_VEL_TOPIC, COMMAND_QOS, DIAGNOSTICS_TOPIC
-from diagnostic_msgs.msg import DiagnosticArray
+from agro_control.interfaces import ARM_SERVICE, CMD_VEL_TOPIC, COMMAND_QOS
 from geometry_msgs.msg import Twist
 from rclpy.node import Node
 import serial
@@ -74,7 +73,6 @@ class RcBridge(Node):
                                  f'got {self.channels}')
 
         self.cmd_pub = self.create_publisher(Twist, CMD_VEL_TOPIC, COMMAND_QOS)
-        self.diag_pub = self.create_publisher(DiagnosticArray, DIAGNOSTICS_TOPIC, COMMAND_QOS)
         self.arm_client = self.create_client(SetBool, ARM_SERVICE)
         self._handoff = ros_common.WorkerHandoff(self, self._handle, QUEUE_MAX)
         self._last_frame_mono: Optional[float] = None
@@ -95,7 +93,8 @@ class RcBridge(Node):
                                settings=settings, fallback=FALLBACK_SETTINGS)
         self._generation = 0
         self.create_timer(check_period_s, self._check)
-        self.create_timer(diag_period_s, self._publish_diagnostics)
+        self.diagnostics = ros_common.LinkDiagnostics(self, self.link, 'sbus',
+                                                      self._diagnostics, diag_period_s)
         self._thread = StoppableThread('rc_io', self._read_step, self.get_logger())
         self._thread.start()
 
@@ -204,21 +203,16 @@ class RcBridge(Node):
             self._arm_target = None          # done, or an arm refusal (not retried)
         # a failed disarm stays as target and is retried by the check timer
 
-    def _publish_diagnostics(self) -> None:
+    def _diagnostics(self) -> tuple[bytes, str, dict[str, Any]]:
         st = self.parser.stats
-        if not self.link.is_open:
-            level, message = ros_common.ERROR, f'port {self.link.port} not open'
-        elif not self._link_ok:
+        if not self._link_ok:
             level, message = ros_common.WARN, self.outage_reason
         else:
             level, message = ros_common.OK, 'receiving'
-        values = {'port': self.link.port, 'port_open': self.link.is_open,
-                  'port_losses': self.link.losses,
-                  'queue_dropped': self._handoff.dropped, 'frames': st.frames,
+        values = {'queue_dropped': self._handoff.dropped, 'frames': st.frames,
                   'bad_frames': st.bad_frames, 'resyncs': st.resyncs,
                   'bytes_discarded': st.bytes_discarded, 'outages': self.failsafes}
-        self.diag_pub.publish(ros_common.diagnostic_array(
-            self, [ros_common.status(self, f'sbus@{self.link.port}', level, message, values)]))
+        return level, message, values
 
     def destroy_node(self) -> None:
         """Stop the reader thread and close the port."""

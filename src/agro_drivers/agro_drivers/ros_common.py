@@ -4,6 +4,7 @@ from __future__ import annotations
 import queue
 from typing import Any, Callable, Iterable, Mapping, Optional, Sequence
 
+from agro_control.interfaces import COMMAND_QOS, DIAGNOSTICS_TOPIC
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 from rclpy.node import Node
@@ -118,3 +119,31 @@ class WorkerHandoff:
             except queue.Empty:
                 return
             self._handler(item)
+
+
+class LinkDiagnostics:
+    """A driver's periodic ``/diagnostics``: one status named after the node, hardware_id
+    ``<kind>@<port>`` (what mode_manager matches driver faults on), with the port's own
+    keys. ``report()`` gives the level, message and the driver's values; while the port
+    is closed the level is ERROR whatever it says.
+
+    :param period_s: publishing period [s] (wall clock of the node).
+    """
+
+    def __init__(self, node: Node, link: Any, kind: str,
+                 report: Callable[[], tuple[bytes, str, Mapping[str, Any]]],
+                 period_s: float) -> None:
+        self._node, self._link, self._kind, self._report = node, link, kind, report
+        self._pub = node.create_publisher(DiagnosticArray, DIAGNOSTICS_TOPIC, COMMAND_QOS)
+        node.create_timer(period_s, self.publish)
+
+    def publish(self) -> None:
+        """Publish one status now."""
+        link = self._link
+        level, message, extra = self._report()
+        if not link.is_open:
+            level, message = ERROR, f'port {link.port} not open'
+        values = {'port': link.port, 'port_open': link.is_open, 'port_losses': link.losses}
+        values.update(extra)
+        self._pub.publish(diagnostic_array(self._node, [
+            status(self._node, f'{self._kind}@{link.port}', level, message, values)]))

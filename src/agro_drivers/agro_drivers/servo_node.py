@@ -11,11 +11,10 @@ from __future__ import annotations
 import math
 from typing import Any, Optional
 
-from agro_control.interfaces import (COMMAND_QOS, DIAGNOSTICS_TOPIC, SENSOR_QOS,
+from agro_control.interfaces import (COMMAND_QOS, SENSOR_QOS,
                                      STEERING_COMMAND_TOPIC, STEERING_STATE_TOPIC)
 from agro_control.robot_model import WHEEL_NAMES
 from agro_msgs.msg import SteeringCommand
-from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 
@@ -74,11 +73,11 @@ class ServoDriver(Node):
         self.link = SerialLink(port, baud, self.get_logger(), name='servo_driver')
         self.link.poll_open()
         self.state_pub = self.create_publisher(JointState, STEERING_STATE_TOPIC, SENSOR_QOS)
-        self.diag_pub = self.create_publisher(DiagnosticArray, DIAGNOSTICS_TOPIC, COMMAND_QOS)
         self.create_subscription(SteeringCommand, STEERING_COMMAND_TOPIC, self._on_command,
                                  COMMAND_QOS)
         self.create_timer(reconnect_s, self._keep_link)
-        self.create_timer(diag_period_s, self._publish_diagnostics)
+        self.diagnostics = ros_common.LinkDiagnostics(self, self.link, 'maestro',
+                                                      self._diagnostics, diag_period_s)
 
     def _on_command(self, msg: SteeringCommand) -> None:
         self.commands += 1
@@ -131,18 +130,12 @@ class ServoDriver(Node):
             self.get_logger().info('servo_driver: port back, last steering targets sent again')
             self._send(self._targets)
 
-    def _publish_diagnostics(self) -> None:
-        if not self.link.is_open:
-            level, message = ros_common.ERROR, f'port {self.link.port} not open'
-        else:
-            level, message = ros_common.OK, 'running'
-        values = {'port': self.link.port, 'port_open': self.link.is_open,
-                  'port_losses': self.link.losses, 'commands': self.commands,
+    def _diagnostics(self) -> tuple[bytes, str, dict[str, Any]]:
+        level, message = ros_common.OK, 'running'
+        values = {'commands': self.commands,
                   'clamped': self.clamped, 'rejected': self.rejected,
                   'targets_quarter_us': self._targets}
-        self.diag_pub.publish(ros_common.diagnostic_array(
-            self, [ros_common.status(self, f'maestro@{self.link.port}', level, message,
-                                     values)]))
+        return level, message, values
 
     def destroy_node(self) -> None:
         """Turn the pulses off (target 0) on the four channels, then close the port."""

@@ -12,11 +12,10 @@ import time
 from typing import Any, Optional
 
 import numpy as np
-from agro_control.interfaces import (DIAGNOSTICS_TOPIC, IMU_FRAME, IMU_RESET_EKF_SERVICE,
+from agro_control.interfaces import (IMU_FRAME, IMU_RESET_EKF_SERVICE,
                                      IMU_RPY_TOPIC, IMU_TEMPERATURE_TOPIC, IMU_TOPIC,
-                                     IMU_ZERO_GYROS_SERVICE, COMMAND_QOS, SENSOR_QOS)
+                                     IMU_ZERO_GYROS_SERVICE, SENSOR_QOS)
 from agro_control.robot_model import STANDARD_GRAVITY_M_S2
-from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import Vector3Stamped
 from rclpy.node import Node
 from rclpy.time import Time
@@ -109,7 +108,6 @@ class Um7Driver(Node):
         self.imu_pub = self.create_publisher(Imu, IMU_TOPIC, SENSOR_QOS)
         self.rpy_pub = self.create_publisher(Vector3Stamped, IMU_RPY_TOPIC, SENSOR_QOS)
         self.temp_pub = self.create_publisher(Temperature, IMU_TEMPERATURE_TOPIC, SENSOR_QOS)
-        self.diag_pub = self.create_publisher(DiagnosticArray, DIAGNOSTICS_TOPIC, COMMAND_QOS)
         self.create_service(Trigger, IMU_ZERO_GYROS_SERVICE, self._on_zero_gyros)
         self.create_service(Trigger, IMU_RESET_EKF_SERVICE, self._on_reset_ekf)
 
@@ -132,7 +130,8 @@ class Um7Driver(Node):
         self.device = Um7Device(self.link, config, self.get_logger(),
                                 lambda: self.get_clock().now(),
                                 lambda stamp, data: self._handoff.put((stamp, data)))
-        self.create_timer(diag_period_s, self._publish_diagnostics)
+        self.diagnostics = ros_common.LinkDiagnostics(self, self.link, 'um7',
+                                                      self._diagnostics, diag_period_s)
         self._thread = StoppableThread('um7_io', self.device.step, self.get_logger())
         self._thread.start()
 
@@ -246,15 +245,13 @@ class Um7Driver(Node):
         return self._command_service(codec.CMD_RESET_EKF, res)
 
     # --- diagnostics -------------------------------------------------------------------------
-    def _publish_diagnostics(self) -> None:
+    def _diagnostics(self) -> tuple[bytes, str, dict[str, Any]]:
         st = self.device.parser.stats
         flags = codec.health_flags(self._health)
         timeout_s = self.device.config.silence_timeout_s
         silent = (self._last_publish_s is None
                   or time.monotonic() - self._last_publish_s > timeout_s)
-        if not self.link.is_open:
-            level, message = ros_common.ERROR, f'port {self.link.port} not open'
-        elif silent:
+        if silent:
             level, message = ros_common.WARN, 'no IMU data'
         elif flags or self.device.config_ok is False:
             level, message = ros_common.WARN, ('health: ' + ', '.join(flags) if flags
@@ -262,8 +259,7 @@ class Um7Driver(Node):
         else:
             level, message = ros_common.OK, 'streaming'
         values = {
-            'port': self.link.port, 'port_open': self.link.is_open,
-            'port_losses': self.link.losses, 'line_baud': self.link.line_baud,
+            'line_baud': self.link.line_baud,
             'firmware': self.device.firmware,
             'packets': st.packets, 'data_packets': self.device.data_packets,
             'bad_checksums': st.bad_checksums, 'bad_headers': st.bad_headers,
@@ -274,8 +270,7 @@ class Um7Driver(Node):
             'euler_rate_deg_s': self._euler_rate, 'accel_unit': self.accel_unit,
             'accel_check': self.accel_check_result,
         }
-        self.diag_pub.publish(ros_common.diagnostic_array(
-            self, [ros_common.status(self, f'um7@{self.link.port}', level, message, values)]))
+        return level, message, values
 
     def destroy_node(self) -> None:
         """Stop the worker thread and close the port before the node goes."""
