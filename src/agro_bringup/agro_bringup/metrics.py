@@ -31,10 +31,10 @@ from agro_control.robot_model import STANDARD_GRAVITY_M_S2, WHEEL_NAMES
 from agro_control.topic_names import (ATTITUDE_STATE_TOPIC, IMU_TOPIC, MODE_TOPIC,
                                       SIM_TOUCHDOWN_TOPIC, WHEEL_COMMAND_TOPIC,
                                       WHEEL_STATE_TOPIC)
+from agro_control.ground_drive import WheelMode
 from agro_control.mode_machine import ModeState
 from agro_control.msg_conv import stamp_s
 from agro_control.rotations import euler_from_quat
-from agro_msgs.msg import WheelCommand
 import numpy as np
 
 SERIES_TOPICS: tuple[str, ...] = (IMU_TOPIC, MODE_TOPIC, WHEEL_COMMAND_TOPIC,
@@ -44,7 +44,7 @@ SERIES_TOPICS: tuple[str, ...] = (IMU_TOPIC, MODE_TOPIC, WHEEL_COMMAND_TOPIC,
 MODE_NAMES: dict[int, str] = {int(s): s.name for s in ModeState}
 """agro_msgs/Mode state constants by value (the mode machine's states)."""
 
-WHEEL_MODE_TORQUE = WheelCommand.MODE_TORQUE
+WHEEL_MODE_TORQUE = int(WheelMode.TORQUE)
 
 FIGURE_KEYS: tuple[str, ...] = (
     'release_time_s', 'touchdown_time_s', 'fall_duration_s', 'roll_deg_at_touchdown',

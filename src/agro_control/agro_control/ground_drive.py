@@ -16,12 +16,14 @@ On top of that:
 from __future__ import annotations
 
 import dataclasses
+import enum
 import math
 from typing import Any, Mapping, Optional, Sequence
 
 import numpy as np
 
 from agro_control.kinematics import inverse_kinematics
+from agro_control.mode_machine import ModeState
 from agro_control.robot_model import RobotParams, as_array
 
 
@@ -104,3 +106,80 @@ class GroundDrive:
             speeds = speeds * max(0.0, 1.0 - error / self.config.steering_slowdown_rad)
         self.steering_rad = angles
         return GroundCommand(angles.copy(), speeds, False)
+
+
+class WheelMode(enum.IntEnum):
+    """Wheel command modes; values are agro_msgs/WheelCommand's MODE_* constants."""
+
+    TORQUE = 0
+    VELOCITY = 1
+
+
+@dataclasses.dataclass(frozen=True)
+class ModeCommand:
+    """The mode manager's wheel and steering command for one sample."""
+
+    wheel_mode: WheelMode
+    wheel_setpoint: np.ndarray     # (4,) N m (TORQUE) or rad/s (VELOCITY)
+    steering_rad: np.ndarray       # (4,) FR, FL, RL, RR [rad]
+
+
+class ModeCommander:
+    """What the mode manager commands in each mode (it answers every sample outside
+    FREEFALL; the attitude controller answers those in it):
+
+    - unarmed or FAULT: zero torque, steering held where it is;
+    - LANDING: wheels held at zero speed, steering held (the freefall angles);
+    - GROUND: teleop through :class:`GroundDrive`.
+
+    "Held" steering is latched the first time it is needed after a transition, from the
+    last steering command (this one's, or another writer's passed to
+    :meth:`steering_commanded`: the attitude controller's in FREEFALL), else the measured
+    angles, else zero. On LANDING -> GROUND the steering goes back to 0 for driving; on (re-)arming in
+    GROUND teleop starts from the held angles; entering FREEFALL forgets the last /cmd_vel.
+    """
+
+    def __init__(self, drive: GroundDrive) -> None:
+        self.drive = drive
+        self.measured_steering_rad: Optional[np.ndarray] = None
+        self._last_steering: Optional[np.ndarray] = None
+        self._held: Optional[np.ndarray] = None
+
+    def steering_commanded(self, angles_rad: Sequence[float]) -> None:
+        """A steering command by another writer (the node passes the attitude controller's)."""
+        self._last_steering = np.array(angles_rad, dtype=float)
+
+    def _hold(self) -> np.ndarray:
+        if self._held is None:
+            for src in (self._last_steering, self.measured_steering_rad):
+                if src is not None:
+                    self._held = src.copy()
+                    break
+            else:
+                self._held = np.zeros(4)
+        return self._held
+
+    def on_transition(self, previous: ModeState, state: ModeState, armed: bool) -> None:
+        """Side effects of a mode or arming change."""
+        if state != previous or not armed:
+            self._held = None   # re-latch from the latest steering at need
+        if state == ModeState.FREEFALL:
+            self.drive.clear()
+        if previous == ModeState.LANDING and state == ModeState.GROUND:
+            self.drive.clear()
+            self.drive.hold_steering(np.zeros(4))   # steering back for driving
+        if armed and state == ModeState.GROUND and previous != ModeState.LANDING:
+            self.drive.clear()
+            self.drive.hold_steering(self._hold())   # (re-)armed: start from where it is
+
+    def command(self, state: ModeState, armed: bool, time_s: float) -> ModeCommand:
+        """The command for one sample at ``time_s`` [s] (not called in FREEFALL)."""
+        if not armed or state == ModeState.FAULT:
+            cmd = ModeCommand(WheelMode.TORQUE, np.zeros(4), self._hold())
+        elif state == ModeState.LANDING:
+            cmd = ModeCommand(WheelMode.VELOCITY, np.zeros(4), self._hold())
+        else:
+            g = self.drive.command(time_s, self.measured_steering_rad)
+            cmd = ModeCommand(WheelMode.VELOCITY, g.wheel_speed_rad_s, g.steering_rad)
+        self._last_steering = np.array(cmd.steering_rad, dtype=float)
+        return cmd

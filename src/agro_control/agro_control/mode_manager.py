@@ -48,7 +48,6 @@ from __future__ import annotations
 import math
 from typing import Optional
 
-import numpy as np
 from agro_msgs.msg import Mode, SteeringCommand, WheelCommand
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from geometry_msgs.msg import Twist
@@ -57,7 +56,7 @@ from sensor_msgs.msg import Imu, JointState
 from std_srvs.srv import SetBool
 
 from agro_control import interfaces as ifc
-from agro_control.ground_drive import GroundDrive, GroundDriveConfig
+from agro_control.ground_drive import GroundDrive, GroundDriveConfig, ModeCommander
 from agro_control.mode_machine import ModeConfig, ModeMachine, ModeState, Transition
 from agro_control.msg_conv import JointReader, stamp_ns, stamp_s, steering_command, wheel_command
 from agro_control.ros_params import ParamSpec, declare_node_parameters, declare_robot_parameters
@@ -105,16 +104,13 @@ class ModeManager(Node):
         p = declare_node_parameters(self, 'mode_manager.yaml', 'mode_manager', PARAMS)
         self.p = p
         self.machine = ModeMachine(ModeConfig.from_mapping(p), armed=bool(p['armed_on_start']))
-        self.drive = GroundDrive(self.robot, GroundDriveConfig.from_mapping(p))
+        self.commands = ModeCommander(GroundDrive(self.robot, GroundDriveConfig.from_mapping(p)))
         self._driver_prefixes = tuple(s for s in p['driver_status_prefixes'] if s)
         self._driver_ids = frozenset(s for s in p['driver_hardware_ids'] if s)
 
         self._last_imu_rx_ns: Optional[int] = None       # node clock
         self._resume_after_ns = -1                         # answer samples with stamp > this
         self._mode_stamp = self.get_clock().now().to_msg()
-        self._measured_steering: Optional[np.ndarray] = None
-        self._held_steering: Optional[np.ndarray] = None
-        self._last_steering: Optional[np.ndarray] = None  # last steering command on the topic
         self._steering_reader = JointReader()
 
         self.mode_pub = self.create_publisher(Mode, ifc.MODE_TOPIC, ifc.LATCHED_QOS)
@@ -153,31 +149,10 @@ class ModeManager(Node):
         msg.reason = self.machine.reason
         self.mode_pub.publish(msg)
 
-    def _hold(self) -> np.ndarray:
-        """Steering to hold while nothing may move: latched the first time it is needed
-        (from the last steering command seen, else the measured angles, else zero)."""
-        if self._held_steering is None:
-            for src in (self._last_steering, self._measured_steering):
-                if src is not None:
-                    self._held_steering = src.copy()
-                    break
-            else:
-                self._held_steering = np.zeros(4)
-        return self._held_steering
-
     def _apply(self, tr: Transition, stamp) -> None:
         """Side effects of a transition, then /mode (stamped ``stamp``)."""
         self._mode_stamp = stamp
-        if tr.state != tr.previous or not tr.armed:
-            self._held_steering = None   # re-latch from the latest steering at need
-        if tr.state == ModeState.FREEFALL:
-            self.drive.clear()
-        if tr.previous == ModeState.LANDING and tr.state == ModeState.GROUND:
-            self.drive.clear()
-            self.drive.hold_steering(np.zeros(4))   # steering back for driving
-        if tr.armed and tr.state == ModeState.GROUND and tr.previous != ModeState.LANDING:
-            self.drive.clear()
-            self.drive.hold_steering(self._hold())   # (re-)armed: start from where it is
+        self.commands.on_transition(tr.previous, tr.state, tr.armed)
         text = f'{tr.previous.name} -> {tr.state.name} (armed={tr.armed}): {tr.reason}'
         if tr.state == ModeState.FAULT:
             self.get_logger().warning(text)
@@ -188,20 +163,9 @@ class ModeManager(Node):
     def _publish_commands(self, stamp) -> None:
         """This node's answer for one sample (or an unscheduled zero-torque command)."""
         m = self.machine
-        if not m.armed or m.state == ModeState.FAULT:
-            steering = self._hold()
-            self.wheel_pub.publish(wheel_command(stamp, WheelCommand.MODE_TORQUE, np.zeros(4)))
-        elif m.state == ModeState.LANDING:
-            steering = self._hold()
-            self.wheel_pub.publish(wheel_command(stamp, WheelCommand.MODE_VELOCITY,
-                                                 np.zeros(4)))
-        else:
-            cmd = self.drive.command(self._now_s(), self._measured_steering)
-            steering = cmd.steering_rad
-            self.wheel_pub.publish(wheel_command(stamp, WheelCommand.MODE_VELOCITY,
-                                                 cmd.wheel_speed_rad_s))
-        self._last_steering = np.array(steering, dtype=float)
-        self.steering_pub.publish(steering_command(stamp, steering))
+        cmd = self.commands.command(m.state, m.armed, self._now_s())
+        self.wheel_pub.publish(wheel_command(stamp, int(cmd.wheel_mode), cmd.wheel_setpoint))
+        self.steering_pub.publish(steering_command(stamp, cmd.steering_rad))
 
     def _async_transition(self, tr: Optional[Transition]) -> None:
         """A transition not caused by an IMU sample: stamp it with the node clock; the
@@ -232,16 +196,17 @@ class ModeManager(Node):
 
     def _on_cmd_vel(self, msg: Twist) -> None:
         if self.machine.state == ModeState.GROUND:   # ignored in the air and landing
-            self.drive.set_cmd_vel(self._now_s(), msg.linear.x, msg.linear.y, msg.angular.z)
+            self.commands.drive.set_cmd_vel(self._now_s(), msg.linear.x, msg.linear.y,
+                                            msg.angular.z)
 
     def _on_steering_state(self, msg: JointState) -> None:
         angles = self._steering_reader.read(msg.name, msg.position)
         if angles is not None:
-            self._measured_steering = angles
+            self.commands.measured_steering_rad = angles
 
     def _on_steering_command(self, msg: SteeringCommand) -> None:
         if self.machine.state == ModeState.FREEFALL:   # the controller's freefall steering
-            self._last_steering = np.array(msg.angle, dtype=float)
+            self.commands.steering_commanded(msg.angle)
 
     def _on_diagnostics(self, msg: DiagnosticArray) -> None:
         for status in msg.status:

@@ -67,3 +67,51 @@ def test_clear_forgets_the_command_and_hold_sets_the_rest_angles(drive):
 def test_non_finite_command_is_ignored(drive):
     drive.set_cmd_vel(0.0, float('nan'), 0.0, 0.0)
     assert drive.command(0.0).stale
+
+
+# --- ModeCommander: what the mode manager sends in each mode ------------------------------
+def test_wheel_modes_are_the_message_constants():
+    from agro_control.ground_drive import WheelMode
+    from agro_msgs.msg import WheelCommand
+    assert WheelMode.TORQUE == WheelCommand.MODE_TORQUE
+    assert WheelMode.VELOCITY == WheelCommand.MODE_VELOCITY
+
+
+def test_commander_through_a_flight_and_back_to_teleop(drive):
+    from agro_control.ground_drive import ModeCommander, WheelMode
+    from agro_control.mode_machine import ModeState as S
+    c = ModeCommander(drive)
+    flight = np.array([0.785, -0.785, 0.785, -0.785])
+    # armed on the ground, operator driving forward
+    c.on_transition(S.GROUND, S.GROUND, True)
+    drive.set_cmd_vel(0.0, 1.0, 0.0, 0.0)
+    cmd = c.command(S.GROUND, True, 0.01)
+    assert cmd.wheel_mode == WheelMode.VELOCITY and np.all(cmd.wheel_setpoint > 0)
+    # in the air the controller steers; landing holds its angles with the wheels stopped
+    c.on_transition(S.GROUND, S.FREEFALL, True)
+    c.steering_commanded(flight)
+    c.on_transition(S.FREEFALL, S.LANDING, True)
+    cmd = c.command(S.LANDING, True, 0.40)
+    assert cmd.wheel_mode == WheelMode.VELOCITY and not cmd.wheel_setpoint.any()
+    assert np.allclose(cmd.steering_rad, flight)
+    # back on the ground: steering back for driving, and the pre-flight /cmd_vel is gone
+    c.on_transition(S.LANDING, S.GROUND, True)
+    cmd = c.command(S.GROUND, True, 0.50)
+    assert np.allclose(cmd.steering_rad, 0.0) and not cmd.wheel_setpoint.any()
+    drive.set_cmd_vel(0.6, 0.5, 0.0, 0.0)
+    assert np.all(c.command(S.GROUND, True, 0.61).wheel_setpoint > 0)
+
+
+def test_commander_unarmed_or_fault_is_zero_torque_holding_the_steering(drive):
+    from agro_control.ground_drive import ModeCommander, WheelMode
+    from agro_control.mode_machine import ModeState as S
+    c = ModeCommander(drive)
+    c.measured_steering_rad = np.array([0.1, 0.2, 0.3, 0.4])
+    cmd = c.command(S.GROUND, False, 0.0)                  # never armed: where it stands
+    assert cmd.wheel_mode == WheelMode.TORQUE and not cmd.wheel_setpoint.any()
+    assert np.allclose(cmd.steering_rad, [0.1, 0.2, 0.3, 0.4])
+    c.on_transition(S.GROUND, S.GROUND, True)               # armed: teleop starts from there
+    assert np.allclose(c.command(S.GROUND, True, 0.1).steering_rad, [0.1, 0.2, 0.3, 0.4])
+    c.on_transition(S.GROUND, S.FAULT, True)
+    cmd = c.command(S.FAULT, True, 0.2)
+    assert cmd.wheel_mode == WheelMode.TORQUE and not cmd.wheel_setpoint.any()

@@ -30,12 +30,13 @@ from typing import Optional
 
 import numpy as np
 
+from agro_control.ground_drive import WheelMode
 from agro_control.robot_model import RobotParams, STANDARD_GRAVITY_M_S2
 from agro_control.rotations import quat_multiply, quat_to_matrix
 from agro_sim.terrain import Terrain
 
-MODE_TORQUE = 0
-MODE_VELOCITY = 1
+MODE_TORQUE = int(WheelMode.TORQUE)       # agro_msgs/WheelCommand's mode constants
+MODE_VELOCITY = int(WheelMode.VELOCITY)
 
 
 @dataclasses.dataclass(frozen=True)
