@@ -167,6 +167,11 @@ class Simulation:
         """Advance every robot by ``count`` physics steps."""
         for _ in range(count):
             frozen = self.frozen()
+            if frozen.all():          # every robot on its fixture: nothing moves
+                self.step_count += 1
+                self.accel_w = np.zeros_like(self.accel_w)
+                self._track(frozen, (self.state.q, self.kin.omega_b))
+                continue
             new = self.dyn.step(self.state, self.dt_s, self.mode, self.setpoint,
                                 self.steering_target, frozen, self.kin)
             self.step_count += 1
