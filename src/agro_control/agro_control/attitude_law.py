@@ -22,6 +22,7 @@ import numpy as np
 from agro_control.allocation import AllocationResult, TorqueAllocator
 from agro_control.kinematics import steering_from_alpha_beta, wrap_angle
 from agro_control.robot_model import RobotParams
+from agro_control.rotations import rpy_from_quaternion
 
 
 @dataclasses.dataclass(frozen=True)
@@ -57,15 +58,6 @@ class AttitudeOutput:
     alpha_rad: float              # steering submovement alpha [rad]
     beta_rad: float               # steering submovement beta [rad]
     steering_rad: np.ndarray      # (4,) commanded steering angles, FR, FL, RL, RR [rad]
-
-
-def rpy_from_quaternion(x: float, y: float, z: float, w: float) -> tuple[float, float, float]:
-    """REP-103 roll, pitch, yaw [rad] of an [x, y, z, w] quaternion (scalar fast path of
-    :func:`agro_control.rotations.euler_from_quat`)."""
-    roll = math.atan2(2.0 * (w * x + y * z), 1.0 - 2.0 * (x * x + y * y))
-    pitch = math.asin(min(1.0, max(-1.0, 2.0 * (w * y - z * x))))
-    yaw = math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
-    return roll, pitch, yaw
 
 
 class AttitudeLaw:

@@ -5,6 +5,8 @@ world frame. Euler angles are the REP-103 roll, pitch, yaw (intrinsic Z-Y-X).
 """
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 
@@ -73,3 +75,12 @@ def euler_from_quat(q: np.ndarray) -> np.ndarray:
 def rotate(q: np.ndarray, v: np.ndarray) -> np.ndarray:
     """Rotate vectors v (..., 3) from body to world by q (..., 4)."""
     return np.einsum('...ij,...j->...i', quat_to_matrix(q), v)
+
+
+def rpy_from_quaternion(x: float, y: float, z: float, w: float) -> tuple[float, float, float]:
+    """REP-103 roll, pitch, yaw [rad] of an [x, y, z, w] quaternion (the scalar fast path of
+    :func:`euler_from_quat`, for one sample per control step)."""
+    roll = math.atan2(2.0 * (w * x + y * z), 1.0 - 2.0 * (x * x + y * y))
+    pitch = math.asin(min(1.0, max(-1.0, 2.0 * (w * y - z * x))))
+    yaw = math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
+    return roll, pitch, yaw
