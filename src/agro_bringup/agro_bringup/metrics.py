@@ -290,18 +290,6 @@ def detect_events(series: ThrowSeries, *, release_threshold_g: float = 0.3,
     return Events(release, touchdown)
 
 
-def release_time_s(series: ThrowSeries, **thresholds: Any) -> Optional[float]:
-    """The release time [s] from the IMU, or None (see :func:`detect_events`)."""
-    ev = detect_events(series, **thresholds)
-    return None if ev.release_index is None else float(series.imu_t_s[ev.release_index])
-
-
-def touchdown_time_s(series: ThrowSeries, **thresholds: Any) -> Optional[float]:
-    """The touchdown time [s] from the IMU, or None."""
-    ev = detect_events(series, **thresholds)
-    return None if ev.touchdown_index is None else float(series.imu_t_s[ev.touchdown_index])
-
-
 def _mode_entries(modes: list[tuple[float, str]]) -> list[tuple[float, str]]:
     """Mode changes only: consecutive repeats of a state removed."""
     out: list[tuple[float, str]] = []
