@@ -91,8 +91,8 @@ WHEEL_MODE_TORQUE = int(WheelMode.TORQUE)
 
 FIGURE_KEYS: tuple[str, ...] = (
     'release_time_s', 'touchdown_time_s', 'fall_duration_s', 'roll_deg_at_touchdown',
-    'pitch_deg_at_touchdown', 'rate_rad_s_at_touchdown', 'settle_time_s', 'peak_accel_g',
-    'first_wheel', 'wheel_contact_spread_s', 'peak_wheel_torque_nm', 'peak_wheel_speed_rad_s',
+    'pitch_deg_at_touchdown', 'rate_rad_s_at_touchdown', 'settle_time_s',
+    'level_still_time_s', 'peak_accel_g', 'first_wheel', 'wheel_contact_spread_s', 'peak_wheel_torque_nm', 'peak_wheel_speed_rad_s',
     'torque_saturated_s', 'detection_delay_s', 'mode_sequence', 'imu_clipped',
     'true_peak_accel_g',
 )
@@ -106,6 +106,7 @@ FIGURE_LABELS: dict[str, tuple[str, str]] = {
     'pitch_deg_at_touchdown': ('pitch at touchdown', 'deg'),
     'rate_rad_s_at_touchdown': ('body rate at touchdown', 'rad/s'),
     'settle_time_s': ('settle time (|roll|,|pitch| <= 2 deg)', 's'),
+    'level_still_time_s': ('level and still (<= 0.5 deg, <= 0.1 rad/s) from', 's'),
     'peak_accel_g': ('peak acceleration after touchdown', 'g'),
     'first_wheel': ('first wheel to touch', ''),
     'wheel_contact_spread_s': ('wheel contact spread', 's'),
@@ -543,7 +544,8 @@ def _durations(t_s: np.ndarray) -> np.ndarray:
 
 def compute_figures(series: ThrowSeries, *, release_threshold_g: float = 0.3,
                     release_min_samples: int = 3, touchdown_threshold_g: float = 2.0,
-                    settle_tolerance_deg: float = 2.0, peak_window_s: float = 0.5,
+                    settle_tolerance_deg: float = 2.0, level_tolerance_deg: float = 0.5,
+                    still_tolerance_rad_s: float = 0.1, peak_window_s: float = 0.5,
                     detection_tolerance_s: float = 0.1) -> dict[str, Any]:
     """Return the throw's figures, keys :data:`FIGURE_KEYS` (floats, or None when not available).
 
@@ -551,12 +553,19 @@ def compute_figures(series: ThrowSeries, *, release_threshold_g: float = 0.3,
     :param release_min_samples: samples that must stay below it.
     :param touchdown_threshold_g: impact threshold on |specific force| [g].
     :param settle_tolerance_deg: the |roll|, |pitch| band of ``settle_time_s`` [deg].
+    :param level_tolerance_deg: the |roll|, |pitch| band of ``level_still_time_s`` [deg].
+    :param still_tolerance_rad_s: the |body rate| bound of ``level_still_time_s`` [rad/s].
     :param peak_window_s: ``peak_accel_g`` is the maximum over this long after touchdown [s].
     :param detection_tolerance_s: a FREEFALL entry up to this long before the IMU release
         still counts for ``detection_delay_s`` (the mode manager's own threshold may fire
         a sample earlier) [s].
 
-    Other definitions: ``peak_wheel_torque_nm`` is the largest |torque setpoint| of any
+    Other definitions: ``settle_time_s`` is the first sample after release from which
+    |roll| and |pitch| stay within ``settle_tolerance_deg`` up to touchdown,
+    ``level_still_time_s`` the first from which the IMU reads level and still (both
+    angles within ``level_tolerance_deg``, the gyro's norm within
+    ``still_tolerance_rad_s``) on every sample up to touchdown (None: not so at
+    touchdown); both from ``release_time_s``. ``peak_wheel_torque_nm`` is the largest |torque setpoint| of any
     torque-mode /wheels/command (else of /attitude/state wheel torques);
     ``peak_wheel_speed_rad_s`` the largest measured |wheel speed|; ``torque_saturated_s``
     the time the attitude controller reported saturation; ``mode_sequence`` the states
@@ -595,6 +604,15 @@ def compute_figures(series: ThrowSeries, *, release_threshold_g: float = 0.3,
             outside = np.nonzero(~within)[0]
             k = i_rel + (int(outside[-1]) + 1 if len(outside) else 0)
             figs['settle_time_s'] = float(t[k]) - t_rel
+        if ev.touchdown_index is not None and ev.touchdown_index > i_rel:
+            seg = slice(i_rel, ev.touchdown_index)
+            ok = ((np.abs(rp_deg[seg]) <= level_tolerance_deg).all(axis=1)
+                  & (np.linalg.norm(series.imu_gyro_rad_s[seg], axis=1)
+                     <= still_tolerance_rad_s))
+            if ok[-1]:
+                bad = np.nonzero(~ok)[0]
+                k = i_rel + (int(bad[-1]) + 1 if len(bad) else 0)
+                figs['level_still_time_s'] = float(t[k]) - t_rel
         for t_mode, name in entries:
             if name == 'FREEFALL' and t_mode >= t_rel - detection_tolerance_s:
                 figs['detection_delay_s'] = float(t_mode) - t_rel

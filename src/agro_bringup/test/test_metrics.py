@@ -16,7 +16,7 @@ def test_keys_are_exactly_the_documented_ones(synthetic_throw):
     assert set(figs) == {
         'release_time_s', 'touchdown_time_s', 'fall_duration_s', 'roll_deg_at_touchdown',
         'pitch_deg_at_touchdown', 'rate_rad_s_at_touchdown', 'settle_time_s',
-        'peak_accel_g', 'first_wheel', 'wheel_contact_spread_s', 'peak_wheel_torque_nm',
+        'level_still_time_s', 'peak_accel_g', 'first_wheel', 'wheel_contact_spread_s', 'peak_wheel_torque_nm',
         'peak_wheel_speed_rad_s', 'torque_saturated_s', 'detection_delay_s',
         'mode_sequence', 'imu_clipped', 'true_peak_accel_g'}
 
@@ -61,6 +61,7 @@ def test_release_touchdown_and_attitude_of_a_controlled_throw(synthetic_throw):
 def test_uncontrolled_throw_never_settles(synthetic_throw):
     figs = _figures(synthetic_throw(controlled=False))
     assert figs['settle_time_s'] is None
+    assert figs['level_still_time_s'] is None
     assert abs(figs['roll_deg_at_touchdown']) > 20.0
     assert figs['torque_saturated_s'] == 0.0
 
