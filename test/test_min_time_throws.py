@@ -58,15 +58,25 @@ def test_pd_is_still_turning_at_touchdown(throw):
 
 
 _MISSED = pytest.mark.xfail(strict=True, reason=(
-    'not met yet: from driving the graph measures level and still at 0.350 s against '
-    'T* = 0.278 s on the drop (1.26 x) and 0.405 s against 0.323 s on the ledge (1.25 x); '
-    'the law loses the time while the axles swing from 0 (README, "Attitude laws")'))
+    'not met yet: the drop from driving is level and still at 0.330 s against T* = 0.278 s '
+    '(1.19 x): the law gives little torque until the axles have swung from 0, the optimum '
+    'full torque from the first sample (README, "Attitude laws")'))
 
 
 @pytest.mark.parametrize('scenario,from_driving', [
     ('drop', False), pytest.param('drop', True, marks=_MISSED),
-    ('ledge', False), pytest.param('ledge', True, marks=_MISSED)])
+    ('ledge', False), ('ledge', True)])
 def test_min_time_is_level_and_still_within_1_15_t_star(throw, scenario, from_driving):
     t_star = T_STAR_S[(scenario, from_driving)]
     r = throw(scenario=scenario, from_driving=from_driving, law='min-time', mode=FORTY_MS)
     assert level_and_still_s(r) <= 1.15 * t_star, (level_and_still_s(r), t_star)
+
+
+def test_the_level_and_still_figure_is_the_same_time(throw):
+    """``agro throw --json``'s ``level_still_time_s`` (from the IMU's release) is this test's."""
+    r = throw(scenario='drop', from_driving=True, law='min-time', mode=FORTY_MS)
+    f = r.figures
+    since_true_release = (f['release_time_s'] + f['level_still_time_s']
+                          - r.series.touchdown['release_time_s'])
+    assert since_true_release == pytest.approx(level_and_still_s(r), abs=1e-9)
+    assert throw(scenario='drop', mode=FORTY_MS).figures['level_still_time_s'] is None

@@ -10,7 +10,9 @@ the full (untapered) limit at the end. The law does the same by feedback, each s
 2. Steering: every axle parallel to the torque that turns the base about ``e``
    (``c = A e``, A the inertia the wheels act against), the front-right/rear-left pair
    splayed by ``+splay`` and the other pair by ``-splay`` so that some authority stays on
-   the perpendicular axis (cos 0.3 = 96 % stays on the main one); a release with a yaw
+   the perpendicular axis (cos 0.3 = 96 % stays on the main one), but no more than the
+   pairs are splayed at the first sample (axles that enter parallel, from driving, stay
+   parallel and swing together, as in the minimum-time solutions); a release with a yaw
    rate ``r`` (which the horizontal axles cannot take out, and which turns ``e`` in the
    base frame) splays them by ``min(pi/4, splay + splay_yaw_gain_s * |r|)``, ``r`` as at
    the first sample of the flight, towards the paper's isotropic cross. Updated only while the
@@ -80,6 +82,7 @@ class MinTimeGains:
     #                                    the end (cos 0.8 = 70 % of the authority held there)
     splay_yaw_gain_s: float = 1.5      # splay grows by this times the yaw rate at entry, up
     #                                    to pi/4 (a yaw rate turns e and cannot be removed)
+    entry_splay: bool = True           # splay no more than the pairs are splayed at entry
     handover_momentum_ratio: float = 0.45  # the flight goes to the pd law when the base's
     #                                    horizontal momentum at entry exceeds this fraction of
     #                                    the rotors' (4 J_spin w_no_load)
@@ -293,6 +296,22 @@ class MinTimeController:
         return np.array([float(np.sum(p * rate * np.cos(steering_rad))),
                          float(np.sum(p * rate * np.sin(steering_rad)))])
 
+    def _entry_splay(self, steering_measured_rad: Optional[Any]) -> float:
+        """Return the pairs' splay [rad] for a flight entered at this steering.
+
+        ``splay_rad``, but with ``entry_splay`` no more than the pairs are already splayed
+        (half the angle between the FR/RL and the FL/RR pair): axles that enter parallel
+        (from driving) stay parallel, as in the minimum-time solutions, instead of spending
+        servo travel on the splay.
+        """
+        g = self.gains
+        if not g.entry_splay:
+            return g.splay_rad
+        d = self._off_steering if steering_measured_rad is None else \
+            np.asarray(steering_measured_rad, dtype=float)
+        apart = 0.25 * float((d[0] + d[2]) - (d[1] + d[3]))
+        return min(max(apart, 0.0), g.splay_rad)
+
     def _beyond_budget(self, rate_rad_s: np.ndarray, steering_rad: np.ndarray) -> bool:
         """Whether the base's horizontal angular momentum exceeds the hand-over share.
 
@@ -328,9 +347,10 @@ class MinTimeController:
         if self.handed_over:
             return self.fallback.step(time_s, quat_xyzw, angular_velocity_rad_s,
                                       steering_measured_rad, wheel_speed_rad_s)
-        if self._splay_rad is None:     # the flight's first sample: its yaw rate
+        if self._splay_rad is None:     # the flight's first sample: its steering, yaw rate
             self._splay_rad = min(math.pi / 4,
-                                  g.splay_rad + g.splay_yaw_gain_s * abs(float(w[2])))
+                                  self._entry_splay(steering_measured_rad)
+                                  + g.splay_yaw_gain_s * abs(float(w[2])))
         if self._target is None:
             self._target = (self._off_steering.copy() if steering_measured_rad is None
                             else np.asarray(steering_measured_rad, dtype=float).copy())

@@ -63,9 +63,9 @@ def test_in_reach_demand_is_met_exactly():
     assert np.allclose(r.achieved_torque_nm, [3.0, -5.0], atol=1e-5)
 
 
-def make(enabled=True):
-    return MinTimeController(ROBOT, TorqueAllocator(ROBOT, 1e-6, 0.5, 1e-3), MinTimeGains(),
-                             enabled, (math.pi / 4, -math.pi / 4, math.pi / 4, -math.pi / 4))
+def make(enabled=True, **gains):
+    return MinTimeController(ROBOT, TorqueAllocator(ROBOT, 1e-6, 0.5, 1e-3),
+                             MinTimeGains(**gains), enabled, (math.pi / 4, -math.pi / 4, math.pi / 4, -math.pi / 4))
 
 
 def test_steering_swings_the_axles_towards_the_error_axis():
@@ -85,6 +85,31 @@ def test_steering_swings_the_axles_towards_the_error_axis():
     # nose down: the base must turn about -y, the wheels' reaction is -y torque
     assert step.allocation.achieved_torque_nm[1] < -20.0
 
+
+
+def test_axles_that_enter_parallel_swing_together():
+    """From driving (steering at 0): the four axles stay parallel, as in the optimum.
+
+    Rolled and pitched: all four targets are the same angle (no splay to travel to),
+    where a release at the paper's 45 deg splays the pairs by +-splay; with
+    ``entry_splay`` off the driving release is splayed too.
+    """
+    q = quat(16.0, -23.0)
+    targets = {}
+    for name, start, gains in (
+            ('driving', np.zeros(4), MinTimeGains()),
+            ('preset', np.array([1, -1, 1, -1]) * math.pi / 4, MinTimeGains()),
+            ('driving, splayed', np.zeros(4), MinTimeGains(entry_splay=False))):
+        law = MinTimeController(ROBOT, TorqueAllocator(ROBOT, 1e-6, 0.5, 1e-3), gains)
+        law.reset(q)
+        targets[name] = law.step(0.0, q, (0.0, 0.0, 0.0), start, np.zeros(4)).steering_rad
+    d = targets['driving']
+    assert np.allclose(d, d[0], atol=1e-9), d
+    assert abs(d[0]) > 0.3        # swung off 0 towards the error axis
+    s = MinTimeGains().splay_rad
+    for name in ('preset', 'driving, splayed'):
+        t = targets[name]
+        assert np.allclose(t[[0, 2]] - t[[1, 3]], 2 * s, atol=1e-6), (name, t)
 
 def test_a_yawing_release_splays_the_pairs_to_the_cross():
     """A yaw rate at entry (the axles cannot take it out; it turns the error axis).
@@ -108,9 +133,9 @@ def test_a_fast_wheel_is_held_at_the_range_end_instead_of_swung_across():
     The front-right/rear-left pair's direction (about 90 deg + splay) lies beyond that end;
     with their wheels at 100 rad/s they stay at the end (not flipped to about -70 deg, a
     swing of some 160 deg of a spinning rotor); the other pair, inside the range, follows
-    its direction.
+    its direction. (The full splay although the pairs enter only 0.15 rad apart.)
     """
-    law = make()
+    law = make(entry_splay=False)
     q = quat(20.0, 0.0)
     law.reset(q)
     near_end = np.array([1.5, 1.2, 1.5, 1.2])
