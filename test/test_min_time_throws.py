@@ -57,15 +57,7 @@ def test_pd_is_still_turning_at_touchdown(throw):
     assert f['rate_rad_s_at_touchdown'] > 0.5, f
 
 
-_MISSED = pytest.mark.xfail(strict=True, reason=(
-    'not met yet: the drop from driving is level and still at 0.330 s against T* = 0.278 s '
-    '(1.19 x): the law gives little torque until the axles have swung from 0, the optimum '
-    'full torque from the first sample (README, "Attitude laws")'))
-
-
-@pytest.mark.parametrize('scenario,from_driving', [
-    ('drop', False), pytest.param('drop', True, marks=_MISSED),
-    ('ledge', False), ('ledge', True)])
+@pytest.mark.parametrize('scenario,from_driving', CASES)
 def test_min_time_is_level_and_still_within_1_15_t_star(throw, scenario, from_driving):
     t_star = T_STAR_S[(scenario, from_driving)]
     r = throw(scenario=scenario, from_driving=from_driving, law='min-time', mode=FORTY_MS)

@@ -33,7 +33,11 @@ the full (untapered) limit at the end. The law does the same by feedback, each s
    the wheels being steered (``p_i delta_dot_i (cos delta_i, sin delta_i)``), through a
    bounded allocation at the measured steering and wheel speeds (taper, limits) that
    weights the torque error across the demand above the error along it, so that a demand
-   out of reach keeps its direction (the rotation axis) instead of its larger component.
+   out of reach keeps its direction (the rotation axis) instead of its larger component;
+   half as much while a flight that started still spins up with its axles still swinging
+   (more torque along the axles where they are: the optimum spins the wheels up at full
+   torque from the first sample and swings out later the rate it gave off the error
+   axis), and little while braking (the size of the torque counts there).
 
 5. Hand-over: a release that already turns towards level (``w . e > 0``) with a
    horizontal angular momentum ``|(A w)_xy|`` at the first sample above
@@ -76,6 +80,10 @@ class MinTimeGains:
     #                                    demand against along it (keeps the direction)
     brake_direction_weight: float = 2.0  # the same while the demand opposes the body rate
     #                                    (braking): the size of the torque counts there
+    swing_direction_weight: float = 50.0  # the same while a flight that started still
+    #                                    spins up with an axle still swinging to its target
+    swing_tolerance_rad: float = 0.1   # ... more than this from it
+    still_entry_rate_rad_s: float = 0.3  # "started still": |horizontal rate| at entry below
     flip_speed_rad_s: float = 40.0     # an axle flips across the steering range only while
     #                                    its wheel turns slower than this (else: held at the end)
     flip_overshoot_rad: float = 0.8    # ... and only when its direction lies this far beyond
@@ -240,6 +248,7 @@ class MinTimeController:
         self._target: Optional[np.ndarray] = None
         self._last_tau: Optional[list[float]] = None
         self._splay_rad: Optional[float] = None
+        self._entered_still = False
         self.fallback = fallback
         self.handed_over: Optional[bool] = None   # this flight flown by the fallback
         self._inertia_cache: tuple[Optional[tuple], np.ndarray] = (None, np.eye(3))
@@ -274,9 +283,11 @@ class MinTimeController:
             self.fallback.reset(quat_xyzw)
 
     def _allocate(self, torque_nm, steering_rad, wheel_speed_rad_s,
-                  braking: bool = False) -> AllocationResult:
+                  braking: bool = False, swinging: bool = False) -> AllocationResult:
         a = self.allocator
-        weight = self.gains.brake_direction_weight if braking else self.gains.direction_weight
+        g = self.gains
+        weight = (g.brake_direction_weight if braking else
+                  g.swing_direction_weight if swinging else g.direction_weight)
         r = weighted_allocation(self.params, torque_nm, steering_rad, wheel_speed_rad_s,
                                 weight, a.regularization,
                                 a.speed_balance_gain, self._last_tau)
@@ -347,7 +358,8 @@ class MinTimeController:
         if self.handed_over:
             return self.fallback.step(time_s, quat_xyzw, angular_velocity_rad_s,
                                       steering_measured_rad, wheel_speed_rad_s)
-        if self._splay_rad is None:     # the flight's first sample: its steering, yaw rate
+        if self._splay_rad is None:     # the flight's first sample: its steering and rates
+            self._entered_still = bool(math.hypot(w[0], w[1]) <= g.still_entry_rate_rad_s)
             self._splay_rad = min(math.pi / 4,
                                   self._entry_splay(steering_measured_rad)
                                   + g.splay_yaw_gain_s * abs(float(w[2])))
@@ -400,7 +412,12 @@ class MinTimeController:
             torque[:2] -= self._gyro_torque(used, wheel_speed_rad_s)
         # braking (the demand opposes the rate): the torque's size matters more than its
         # direction, which the axles swung off the error axis cannot give exactly
+        # a flight that started still, spinning up while the axles swing: more of the
+        # torque along the axles where they are (the optimum gives the full torque from the
+        # first sample and swings out later the rate it gave off the error axis)
+        swinging = bool(self._entered_still and
+                        np.max(np.abs(self._target - used)) > g.swing_tolerance_rad)
         r = self._allocate(torque[:2], used, wheel_speed_rad_s,
-                           braking=float(torque[:2] @ w[:2]) < 0.0)
+                           braking=float(torque[:2] @ w[:2]) < 0.0, swinging=swinging)
         out = AttitudeOutput(e, w, torque, 0.0, 0.0, self._target)
         return FreefallStep(out, r.wheel_torque_nm, self._target.copy(), used, r)

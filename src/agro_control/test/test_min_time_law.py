@@ -111,6 +111,30 @@ def test_axles_that_enter_parallel_swing_together():
         t = targets[name]
         assert np.allclose(t[[0, 2]] - t[[1, 3]], 2 * s, atol=1e-6), (name, t)
 
+
+def test_a_still_start_spins_the_wheels_up_while_the_axles_swing():
+    """From driving, at rest: the axles at 0 can only pitch the base, the error is mostly
+    pitch but also roll.
+
+    Started still the wheels get about twice the torque the direction-keeping allocation
+    gives (the optimum gives the full torque here and swings the roll in later); a
+    release that is already turning gets the direction-keeping share.
+    """
+    q = quat(16.0, -23.0)
+    torque = {}
+    for name, gains, rate in (('still', MinTimeGains(), (0.0, 0.0, 0.0)),
+                              ('direction kept', MinTimeGains(swing_direction_weight=100.0),
+                               (0.0, 0.0, 0.0)),
+                              ('turning', MinTimeGains(), (0.0, 0.4, 0.0))):
+        law = MinTimeController(ROBOT, TorqueAllocator(ROBOT, 1e-6, 0.5, 1e-3), gains)
+        law.reset(q)
+        step = law.step(0.0, q, rate, np.zeros(4), np.zeros(4))
+        assert np.allclose(step.wheel_torque_nm, step.wheel_torque_nm[0])
+        torque[name] = abs(float(step.wheel_torque_nm[0]))
+    assert torque['still'] > 1.8 * torque['direction kept'], torque
+    assert torque['turning'] < 0.5 * torque['still'], torque
+
+
 def test_a_yawing_release_splays_the_pairs_to_the_cross():
     """A yaw rate at entry (the axles cannot take it out; it turns the error axis).
 
