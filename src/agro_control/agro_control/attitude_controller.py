@@ -88,8 +88,9 @@ PARAMS = {
                                        'this times the yaw rate at FREEFALL entry, up to pi/4',
                                        's', 0.0, 10.0),
     'min_time_handover_momentum_ratio': Param(
-        0.45, "min-time: a release turning towards level with a horizontal angular momentum "
-        "above this share of the four rotors' at no-load speed is flown by the pd law", '',
+        0.2, "min-time: a release turning towards level with a horizontal angular momentum "
+        "(base and rotors) above this share of the four rotors' at no-load speed is flown by "
+        "the pd law", '',
         0.0, 100.0),
     'min_time_brake_direction_weight': Param(
         2.0, 'min-time: while the demanded torque opposes the body rate (braking), the '

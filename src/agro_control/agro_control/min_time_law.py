@@ -40,7 +40,9 @@ the full (untapered) limit at the end. The law does the same by feedback, each s
    axis), and little while braking (the size of the torque counts there).
 
 5. Hand-over: a release that already turns towards level (``w . e > 0``) with a
-   horizontal angular momentum ``|(A w)_xy|`` at the first sample above
+   horizontal angular momentum at the first sample (the robot's: the base's ``A w`` and
+   the rotors' ``J_spin (n_i . w + w_i) n_i``, so rotors the ground drive spun up during the
+   detection delay, which hold the base's momentum in reverse, do not count) above
    ``handover_momentum_ratio`` of what the four rotors hold at no-load speed is beyond
    what this law's plan (more rate towards level, then brake) can absorb; that flight is
    flown by the ``pd`` law (given as ``fallback``; from_mapping builds it from the same
@@ -91,7 +93,7 @@ class MinTimeGains:
     splay_yaw_gain_s: float = 1.5      # splay grows by this times the yaw rate at entry, up
     #                                    to pi/4 (a yaw rate turns e and cannot be removed)
     entry_splay: bool = True           # splay no more than the pairs are splayed at entry
-    handover_momentum_ratio: float = 0.45  # the flight goes to the pd law when the base's
+    handover_momentum_ratio: float = 0.2  # the flight goes to the pd law when the robot's
     #                                    horizontal momentum at entry exceeds this fraction of
     #                                    the rotors' (4 J_spin w_no_load)
 
@@ -323,13 +325,18 @@ class MinTimeController:
         apart = 0.25 * float((d[0] + d[2]) - (d[1] + d[3]))
         return min(max(apart, 0.0), g.splay_rad)
 
-    def _beyond_budget(self, rate_rad_s: np.ndarray, steering_rad: np.ndarray) -> bool:
-        """Whether the base's horizontal angular momentum exceeds the hand-over share.
+    def _beyond_budget(self, rate_rad_s: np.ndarray, steering_rad: np.ndarray,
+                       wheel_speed_rad_s: Sequence[float]) -> bool:
+        """Whether the robot's horizontal angular momentum exceeds the hand-over share.
 
-        Against the four rotors' at no-load speed, ``4 J_spin w_no_load``.
+        The base's and the rotors' (what no wheel torque can change), against the four
+        rotors' at no-load speed, ``4 J_spin w_no_load``.
         """
         pr = self.params
-        h = self._inertia(steering_rad) @ rate_rad_s
+        axles = np.stack([-np.sin(steering_rad), np.cos(steering_rad), np.zeros(4)], axis=1)
+        spin = axles @ rate_rad_s + np.asarray(wheel_speed_rad_s, dtype=float)
+        h = self._inertia(steering_rad) @ rate_rad_s + \
+            pr.wheel_spin_inertia_kg_m2 * (spin @ axles)
         budget = 4.0 * pr.wheel_spin_inertia_kg_m2 * pr.motor_no_load_speed_rad_s
         return math.hypot(h[0], h[1]) > self.gains.handover_momentum_ratio * budget
 
@@ -354,7 +361,8 @@ class MinTimeController:
         if self.handed_over is None:    # the flight's first sample: its momentum
             self.handed_over = self.fallback is not None and float(e @ w) > 0.0 and \
                 self._beyond_budget(w, self._off_steering if steering_measured_rad is None
-                                    else np.asarray(steering_measured_rad, dtype=float))
+                                    else np.asarray(steering_measured_rad, dtype=float),
+                                    wheel_speed_rad_s)
         if self.handed_over:
             return self.fallback.step(time_s, quat_xyzw, angular_velocity_rad_s,
                                       steering_measured_rad, wheel_speed_rad_s)

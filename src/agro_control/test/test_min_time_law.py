@@ -11,7 +11,8 @@ import pytest
 from agro_control.allocation import TorqueAllocator
 from agro_control.kinematics import base_torque
 from agro_control.min_time_law import (MinTimeController, MinTimeGains, axle_angle,
-                                       held_axle_angle, tilt_error, weighted_allocation)
+                                       flight_inertia, held_axle_angle, tilt_error,
+                                       weighted_allocation)
 from agro_bringup.param_files import robot_params
 from agro_control.rotations import quat_from_euler
 
@@ -201,20 +202,33 @@ def test_a_release_beyond_the_rotors_momentum_towards_level_is_flown_by_pd():
 
     3 N m s, 0.68 of the rotors' 4.4: the pd law flies it (the paper's 45 deg cross);
     turning away, min-time keeps it (the pairs at +-0.3 rad about y); with the hand-over
-    share raised, too.
+    share raised, too. Turning towards level at 0.8 rad/s with the rotors at rest (0.21
+    of 4.4) the pd law flies it too; but not when the rotors hold that momentum in
+    reverse (the ground drive spun them up while the robot was already falling: the robot
+    as a whole does not turn, the ledge from driving).
     """
     from agro_control.attitude_controller import PARAMS
     values = {k: p.default for k, p in PARAMS.items()}
     q = quat(0.0, 20.0)
     preset = np.array([1, -1, 1, -1]) * math.pi / 4
     splay = MinTimeGains().splay_rad
-    for rate, share, steer in ((-2.0, 0.45, math.pi / 4), (2.0, 0.45, splay),
-                               (-2.0, 1.0, splay)):
-        law = MinTimeController.from_mapping(
-            ROBOT, {**values, 'min_time_handover_momentum_ratio': share})
+    still = np.zeros(4)
+    inertia = flight_inertia(ROBOT, preset)
+    # wheel speeds whose rotor momentum cancels the base's (about y, at the preset)
+    axles_y = np.cos(preset)
+    reverse = -(inertia[1, 1] * -0.8) / (ROBOT.wheel_spin_inertia_kg_m2 * 4 * axles_y) \
+        - axles_y * -0.8
+    for rate, share, wheels, steer in ((-2.0, 0.45, still, math.pi / 4),
+                                       (2.0, 0.45, still, splay),
+                                       (-2.0, 1.0, still, splay),
+                                       (-0.8, None, still, math.pi / 4),
+                                       (-0.8, None, reverse, splay)):
+        v = dict(values) if share is None else {
+            **values, 'min_time_handover_momentum_ratio': share}
+        law = MinTimeController.from_mapping(ROBOT, v)
         law.reset(q)
-        step = law.step(0.0, q, (0.0, rate, 0.0), preset, np.zeros(4))
-        assert law.handed_over == (steer == math.pi / 4)
+        step = law.step(0.0, q, (0.0, rate, 0.0), preset, wheels)
+        assert law.handed_over == (steer == math.pi / 4), (rate, share, wheels)
         assert np.allclose(np.abs(step.steering_rad), steer, atol=0.05), (rate, share, step)
 
 
