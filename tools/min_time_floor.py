@@ -18,9 +18,12 @@ and acceleration, steering range.
 
 Start: the scenario's release state (agro_sim's Simulation), carried through the detection
 delay with no torque and the steering held; T* counts from release. End: roll = pitch = 0,
-body rate 0 and steering still ("level and at rest", so it stays there with no torque);
-``--tolerance`` uses the level-and-still box instead (max angle <= 0.5 deg, rate <= 0.1
-rad/s), a few ms less.
+no tilt rate (the body rate's x and y) and steering still ("level and at rest", so it stays
+there with no torque); ``--tolerance`` uses the level-and-still box instead (max angle <=
+0.5 deg, tilt rate <= 0.1 rad/s), a few ms less. The yaw rate is left free: a release with
+angular momentum about the vertical (a yaw rate, or a roll or pitch rate while tilted) keeps
+it, as a yaw rate once level, since horizontal axles cannot take it out. Released at rest
+(the paper's four cases) it ends at 0 all the same.
 
 Method: direct multiple shooting (RK4 per interval, piecewise-constant torques and steering
 accelerations), the variables scaled to order one, the NLP expanded to CasADi's SX. The
@@ -36,8 +39,8 @@ Check: every solution is replayed in agro_sim's Simulation (4 kHz; each physics 
 the mean of the optimal torques and steering accelerations over its span, the servos
 following the prescribed acceleration, the motor model's taper applied; ``held`` uses the
 simulator's own servo), then 0.2 s more with the wheels off and the servos stopped. A T* is
-reported only when the replay is level and still (max angle <= 0.5 deg, rate <= 0.1 rad/s,
-held to the end) by T* + 1 ms, within the servo's rate and range and with at most 0.1 N m
+reported only when the replay is level and still (max angle <= 0.5 deg, tilt rate <= 0.1
+rad/s, held to the end) by T* + 1 ms, within the servo's rate and range and with at most 0.1 N m
 cut by the taper between the grid's nodes; the table marks any other with ``(!)``.
 
 Solutions are cached (``--cache``, default results/min_time_floor; keyed by robot.yaml's
@@ -82,7 +85,7 @@ class Replay:
 
     level_still_s: float            # first instant from which level and still hold (nan: never)
     angle_at_t_star_deg: float      # max(|roll|, |pitch|) at T*
-    rate_at_t_star_rad_s: float     # body rate norm at T*
+    rate_at_t_star_rad_s: float     # tilt rate (body x, y) norm at T*
     peak_wheel_speed_rad_s: float
     peak_steering_rate_rad_s: float
     steering_min_rad: float
@@ -414,11 +417,11 @@ class _Problem:
             s_lvl, t_lvl = math.sin(math.radians(LEVEL_DEG)), math.tan(math.radians(LEVEL_DEG))
             opti.subject_to(opti.bounded(-s_lvl, up_end[0], s_lvl))
             opti.subject_to(opti.bounded(-t_lvl * up_end[2], up_end[1], t_lvl * up_end[2]))
-            opti.subject_to(ca.dot(omega_end, omega_end) <= STILL_RAD_S ** 2)
+            opti.subject_to(ca.dot(omega_end[:2], omega_end[:2]) <= STILL_RAD_S ** 2)
         else:
             opti.subject_to(up_end[0] == 0)
             opti.subject_to(up_end[1] == 0)
-            opti.subject_to(omega_end == 0)
+            opti.subject_to(omega_end[:2] == 0)     # the yaw rate: what the momentum leaves
             if self.rv is not None:
                 opti.subject_to(self.rv[:, -1] == 0)
         opti.subject_to(opti.bounded(0.05, self.t_f, 2.0))
@@ -517,7 +520,7 @@ def law_guess(robot: RobotParams, scenario, delay_s: float, n_int: int = COARSE_
         for k, v in (('t', sim.time_s - start), ('q', st.q[0]), ('p', st.p[0]),
                      ('d', st.delta[0]), ('r', st.delta_dot[0]), ('tau', given[0]),
                      ('tilt', max(abs(rpy[0]), abs(rpy[1]))),
-                     ('rate', float(np.linalg.norm(kin.omega_b[0])))):
+                     ('rate', float(np.linalg.norm(kin.omega_b[0][:2])))):
             rec[k].append(np.array(v, dtype=float))
         sim.set_wheel_command(MODE_TORQUE, cmd)
         sim.set_steering_command(np.asarray(out.steering_rad, dtype=float)[None, :])
@@ -720,11 +723,11 @@ def level_still_time(t_s: np.ndarray, roll_rad: np.ndarray, pitch_rad: np.ndarra
                      rate_rad_s: np.ndarray) -> float:
     """Return the first time from which the attitude is level and still to the end of the record.
 
-    max(|roll|, |pitch|) <= 0.5 deg and |rate| <= 0.1 rad/s hold to the end of the
-    record (nan when they do not hold at the end).
+    max(|roll|, |pitch|) <= 0.5 deg and the tilt rate (body x, y) <= 0.1 rad/s hold to the
+    end of the record (nan when they do not hold at the end).
     """
     ok = ((np.maximum(np.abs(roll_rad), np.abs(pitch_rad)) <= math.radians(LEVEL_DEG))
-          & (np.linalg.norm(rate_rad_s, axis=-1) <= STILL_RAD_S))
+          & (np.linalg.norm(np.asarray(rate_rad_s)[..., :2], axis=-1) <= STILL_RAD_S))
     if not ok[-1]:
         return float('nan')
     bad = np.nonzero(~ok)[0]
@@ -830,7 +833,7 @@ def replay_result(robot: RobotParams, scenario, r: FloorResult,
     within = bool(peak_rate <= robot.steering_rate_limit_rad_s * (1 + 1e-3) + 1e-6
                   and float(np.max(cut)) <= TORQUE_CUT_NM)
     return Replay(ls, math.degrees(max(abs(roll[k]), abs(pitch[k]))),
-                  float(np.linalg.norm(rate[k])), float(np.max(np.abs(speed))), peak_rate,
+                  float(np.linalg.norm(rate[k][:2])), float(np.max(np.abs(speed))), peak_rate,
                   float(np.min(steer)), float(np.max(steer)), float(np.max(cut)),
                   r.t_star_s, within)
 
@@ -841,7 +844,7 @@ PAPER_CASES = (('drop', False), ('drop', True), ('ledge', False), ('ledge', True
 
 
 # ------------------------------------------------------------------ cache
-CACHE_VERSION = 3
+CACHE_VERSION = 4
 """Bumped whenever the problem or the replay changes: older cache entries are not read."""
 DEFAULT_CACHE_DIR = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))),
                                  'results', 'min_time_floor')
