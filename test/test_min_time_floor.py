@@ -58,6 +58,26 @@ def test_small_roll_floor_is_above_the_torque_bound_and_replays():
     _replays_within_limits(r)
 
 
+
+def test_a_tumbling_release_ends_level_with_the_yaw_it_cannot_lose():
+    """The 6 deg roll released yawing at 45 deg/s.
+
+    No wheel on a horizontal axle takes that out, so the floor ends level with no tilt rate
+    and the yaw rate left free (at rest was infeasible); the replay is level and still by
+    T* with the base still yawing.
+    """
+    sc = dataclasses.replace(_small_roll(), rate_rad_s=(0.0, 0.0, math.radians(45.0)))
+    r = min_time_floor.solve(ROBOT, sc, 'held', delay_s=0.0, intervals=20,
+                             initial_times_s=(0.25,), replay_rate_hz=1000.0)
+    assert r.solver_status.startswith('optimal'), r.solver_status
+    assert r.t_star_s < min_time_floor.free_fall_s(sc)
+    _replays_within_limits(r)
+    t, roll, pitch, rate, *_ = min_time_floor.replay_trace(
+        ROBOT, sc, 0.0, r.t_star_s, r.torque_nm, None, min_time_floor._preset(math.pi / 4),
+        1000.0)
+    assert abs(rate[-1][2]) > math.radians(30.0)      # still yawing once level
+
+
 def test_freer_steering_is_faster_and_every_mode_replays():
     """The paper's drop from driving, held -> common -> independent on a coarse grid.
 

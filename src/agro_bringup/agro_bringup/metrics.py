@@ -92,7 +92,8 @@ WHEEL_MODE_TORQUE = int(WheelMode.TORQUE)
 FIGURE_KEYS: tuple[str, ...] = (
     'release_time_s', 'touchdown_time_s', 'fall_duration_s', 'roll_deg_at_touchdown',
     'pitch_deg_at_touchdown', 'rate_rad_s_at_touchdown', 'settle_time_s',
-    'level_still_time_s', 'peak_accel_g', 'first_wheel', 'wheel_contact_spread_s', 'peak_wheel_torque_nm', 'peak_wheel_speed_rad_s',
+    'level_still_time_s', 'peak_accel_g', 'first_wheel', 'wheel_contact_spread_s',
+    'peak_wheel_torque_nm', 'peak_wheel_speed_rad_s',
     'torque_saturated_s', 'detection_delay_s', 'mode_sequence', 'imu_clipped',
     'true_peak_accel_g',
 )
@@ -565,8 +566,9 @@ def compute_figures(series: ThrowSeries, *, release_threshold_g: float = 0.3,
     ``level_still_time_s`` the first from which the IMU reads level and still (both
     angles within ``level_tolerance_deg``, the gyro's norm within
     ``still_tolerance_rad_s``) on every sample up to touchdown (None: not so at
-    touchdown); both from ``release_time_s``. ``peak_wheel_torque_nm`` is the largest |torque setpoint| of any
-    torque-mode /wheels/command (else of /attitude/state wheel torques);
+    touchdown); both from ``release_time_s``. ``peak_wheel_torque_nm`` is the largest
+    |torque setpoint| of any torque-mode /wheels/command (else of /attitude/state wheel
+    torques);
     ``peak_wheel_speed_rad_s`` the largest measured |wheel speed|; ``torque_saturated_s``
     the time the attitude controller reported saturation; ``mode_sequence`` the states
     entered, in order, repeats collapsed.

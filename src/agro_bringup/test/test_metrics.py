@@ -16,7 +16,8 @@ def test_keys_are_exactly_the_documented_ones(synthetic_throw):
     assert set(figs) == {
         'release_time_s', 'touchdown_time_s', 'fall_duration_s', 'roll_deg_at_touchdown',
         'pitch_deg_at_touchdown', 'rate_rad_s_at_touchdown', 'settle_time_s',
-        'level_still_time_s', 'peak_accel_g', 'first_wheel', 'wheel_contact_spread_s', 'peak_wheel_torque_nm',
+        'level_still_time_s', 'peak_accel_g', 'first_wheel', 'wheel_contact_spread_s',
+        'peak_wheel_torque_nm',
         'peak_wheel_speed_rad_s', 'torque_saturated_s', 'detection_delay_s',
         'mode_sequence', 'imu_clipped', 'true_peak_accel_g'}
 

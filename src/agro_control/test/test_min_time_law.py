@@ -66,7 +66,8 @@ def test_in_reach_demand_is_met_exactly():
 
 def make(enabled=True, **gains):
     return MinTimeController(ROBOT, TorqueAllocator(ROBOT, 1e-6, 0.5, 1e-3),
-                             MinTimeGains(**gains), enabled, (math.pi / 4, -math.pi / 4, math.pi / 4, -math.pi / 4))
+                             MinTimeGains(**gains), enabled,
+                             (math.pi / 4, -math.pi / 4, math.pi / 4, -math.pi / 4))
 
 
 def test_steering_swings_the_axles_towards_the_error_axis():
@@ -114,12 +115,12 @@ def test_axles_that_enter_parallel_swing_together():
 
 
 def test_a_still_start_spins_the_wheels_up_while_the_axles_swing():
-    """From driving, at rest: the axles at 0 can only pitch the base, the error is mostly
-    pitch but also roll.
+    """From driving, at rest: the axles at 0 can only pitch the base.
 
-    Started still the wheels get about twice the torque the direction-keeping allocation
-    gives (the optimum gives the full torque here and swings the roll in later); a
-    release that is already turning gets the direction-keeping share.
+    The error is mostly pitch but also roll. Started still the wheels get about twice the
+    torque the direction-keeping allocation gives (the optimum gives the full torque here
+    and swings the roll in later); a release that is already turning gets the
+    direction-keeping share.
     """
     q = quat(16.0, -23.0)
     torque = {}
