@@ -622,11 +622,16 @@ def summarise_robustness(cells: list[dict[str, Any]], q: float = 0.95) -> list[d
     return rows
 
 
+EQUAL_ERROR_DEG = 1e-6
+"""Touchdown errors closer than this [deg] are the same landing (a flight handed over)."""
+
+
 def summarise_tumble(cells: list[dict[str, Any]]) -> list[dict[str, Any]]:
     """Per tumble cell (case, axis, rate): each law's error and rate, min-time's verdicts.
 
     ``min_time_within_2_deg`` (None without min-time) and, where it is not,
-    ``min_time_beats_pd`` (a smaller error than pd's; None without pd).
+    ``min_time_beats_pd`` (a smaller error than pd's by more than ``EQUAL_ERROR_DEG``: a
+    flight min-time handed over to pd lands as pd's does, to rounding; None without pd).
     """
     rows: dict[tuple, dict[str, Any]] = {}
     for c in cells:
@@ -639,7 +644,7 @@ def summarise_tumble(cells: list[dict[str, Any]]) -> list[dict[str, Any]]:
         mt, pd = row.get('min-time_error_deg'), row.get('pd_error_deg')
         row['min_time_within_2_deg'] = None if mt is None else bool(mt <= TARGET_ERROR_DEG)
         row['min_time_beats_pd'] = (None if mt is None or pd is None or mt <= TARGET_ERROR_DEG
-                                    else bool(mt < pd))
+                                    else bool(mt < pd - EQUAL_ERROR_DEG))
     return list(rows.values())
 
 

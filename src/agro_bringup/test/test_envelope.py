@@ -151,7 +151,8 @@ def test_robustness_summary_per_case_and_law():
 def test_tumble_verdicts():
     base = {'scenario': 'drop', 'tumble_axis': 'yaw'}
     cells = []
-    for rate, pd_err, mt_err in ((45.0, 3.0, 1.0), (90.0, 8.0, 5.0), (-90.0, 4.0, 6.0)):
+    for rate, pd_err, mt_err in ((45.0, 3.0, 1.0), (90.0, 8.0, 5.0), (-90.0, 4.0, 6.0),
+                                 (-45.0, 2.7288914963344320, 2.7288914963344317)):
         for law, e in (('pd', pd_err), ('min-time', mt_err)):
             cells.append({**base, 'tumble_rate_deg_s': rate, 'law': law,
                           'true_roll_deg_at_touchdown': e, 'true_pitch_deg_at_touchdown': 0.0,
@@ -160,6 +161,8 @@ def test_tumble_verdicts():
     assert rows[45.0]['min_time_within_2_deg'] and rows[45.0]['min_time_beats_pd'] is None
     assert not rows[90.0]['min_time_within_2_deg'] and rows[90.0]['min_time_beats_pd']
     assert rows[-90.0]['min_time_beats_pd'] is False
+    # handed over to pd: the same landing, to rounding, does not beat it
+    assert rows[-45.0]['min_time_beats_pd'] is False
     assert rows[90.0]['pd_error_deg'] == 8.0 and rows[90.0]['min-time_error_deg'] == 5.0
 
 
