@@ -20,10 +20,10 @@ Start: the scenario's release state (agro_sim's Simulation), carried through the
 delay with no torque and the steering held; T* counts from release. End: roll = pitch = 0,
 no tilt rate (the body rate's x and y) and steering still ("level and at rest", so it stays
 there with no torque); ``--tolerance`` uses the level-and-still box instead (max angle <=
-0.5 deg, tilt rate <= 0.1 rad/s), a few ms less. The yaw rate is left free: a release with
-angular momentum about the vertical (a yaw rate, or a roll or pitch rate while tilted) keeps
-it, as a yaw rate once level, since horizontal axles cannot take it out. Released at rest
-(the paper's four cases) it ends at 0 all the same.
+0.5 deg, tilt rate <= 0.1 rad/s), a few ms less. A release with angular momentum about the
+vertical (a yaw rate, or a roll or pitch rate while tilted) keeps it, as a yaw rate once
+level, since horizontal axles cannot take it out: then the yaw rate is left free at the end.
+Released at rest (the paper's four cases) it ends at 0 too (the body rate is 0).
 
 Method: direct multiple shooting (RK4 per interval, piecewise-constant torques and steering
 accelerations), the variables scaled to order one, the NLP expanded to CasADi's SX. The
@@ -76,6 +76,8 @@ MODE_TORQUE = int(WheelMode.TORQUE)
 
 LEVEL_DEG = 0.5
 STILL_RAD_S = 0.1
+YAW_MOMENTUM_FREE_NM_S = 1e-6
+"""Above this vertical angular momentum at control start the end leaves the yaw rate free."""
 MODES = ('held', 'common', 'independent')
 
 
@@ -318,6 +320,10 @@ class _Problem:
         self.ca, self.robot, self.mode, self.n = ca, robot, mode, n_int
         q0, p0, d0, dd0, h_w = start
         self.d0, self.dd0 = d0, dd0
+        # a release with angular momentum about the vertical keeps it (as a yaw rate once
+        # level): then the yaw rate is left free at the end; else it ends at 0 as well
+        # (which the momentum implies, but the solver is given it)
+        free_yaw = abs(float(np.asarray(h_w)[2])) > YAW_MOMENTUM_FREE_NM_S
         tau_max, w0 = robot.motor_torque_limit_nm, robot.motor_no_load_speed_rad_s
         rate_max, acc_max = robot.steering_rate_limit_rad_s, robot.steering_accel_limit_rad_s2
         self.p_scale = robot.wheel_spin_inertia_kg_m2 * w0
@@ -417,11 +423,12 @@ class _Problem:
             s_lvl, t_lvl = math.sin(math.radians(LEVEL_DEG)), math.tan(math.radians(LEVEL_DEG))
             opti.subject_to(opti.bounded(-s_lvl, up_end[0], s_lvl))
             opti.subject_to(opti.bounded(-t_lvl * up_end[2], up_end[1], t_lvl * up_end[2]))
-            opti.subject_to(ca.dot(omega_end[:2], omega_end[:2]) <= STILL_RAD_S ** 2)
+            w_end = omega_end[:2] if free_yaw else omega_end
+            opti.subject_to(ca.dot(w_end, w_end) <= STILL_RAD_S ** 2)
         else:
             opti.subject_to(up_end[0] == 0)
             opti.subject_to(up_end[1] == 0)
-            opti.subject_to(omega_end[:2] == 0)     # the yaw rate: what the momentum leaves
+            opti.subject_to((omega_end[:2] if free_yaw else omega_end) == 0)
             if self.rv is not None:
                 opti.subject_to(self.rv[:, -1] == 0)
         opti.subject_to(opti.bounded(0.05, self.t_f, 2.0))
