@@ -87,6 +87,10 @@ PARAMS = {
     'min_time_splay_yaw_gain_s': Param(1.5, 'min-time: the axle pairs splay by 0.3 rad plus '
                                        'this times the yaw rate at FREEFALL entry, up to pi/4',
                                        's', 0.0, 10.0),
+    'min_time_yaw_margin_gain_s': Param(
+        3.0, 'min-time: a flight entered with a yaw rate plans its braking on the braking '
+        'margin divided by (1 + this times that rate): the yaw turns the tilt axis under the '
+        "rotors' momentum", 's', 0.0, 100.0),
     'min_time_handover_momentum_ratio': Param(
         0.2, "min-time: a release turning towards level with a horizontal angular momentum "
         "(base and rotors) above this share of the four rotors' at no-load speed is flown by "

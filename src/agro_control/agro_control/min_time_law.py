@@ -15,7 +15,8 @@ the full (untapered) limit at the end. The law does the same by feedback, each s
    parallel and swing together, as in the minimum-time solutions); a release with a yaw
    rate ``r`` (which the horizontal axles cannot take out, and which turns ``e`` in the
    base frame) splays them by ``min(pi/4, splay + splay_yaw_gain_s * |r|)``, ``r`` as at
-   the first sample of the flight, towards the paper's isotropic cross. Updated only while the
+   the first sample of the flight, towards the paper's isotropic cross. Which pair splays
+   which way is the one the axles are nearer (less swinging). Updated only while the
    error is above ``steer_freeze_rad`` (near level the error direction is noise). Each
    angle is the one nearest the measured one (an axle and its opposite act alike); when
    that lies beyond an end of the steering range the axle is held at that end, and is
@@ -26,9 +27,12 @@ the full (untapered) limit at the end. The law does the same by feedback, each s
 3. Rate set-point (a proximate time-optimal servo): along ``e``,
    ``w_des = min(angle_gain * |e|, sqrt(2 * margin * a_brake * |e|))``, where ``a_brake``
    is the angular acceleration that braking at the full torque of the four wheels gives
-   about ``e`` at the steering the wheels have. Far from level that asks for more rate
-   than the wheels can give (full torque: spin-up on the back-EMF taper); then it follows
-   the braking parabola to level, and the linear part holds it there.
+   about ``e`` at the steering the wheels have, and ``margin`` is ``brake_margin / (1 +
+   yaw_margin_gain_s * |r|)``: a yaw rate turns the tilt axis under the rotors' momentum
+   and takes braking authority away, so such a flight brakes earlier. Far from level that
+   asks for more rate than the wheels can give (full torque: spin-up on the back-EMF
+   taper); then it follows the braking parabola to level, and the linear part holds it
+   there.
 4. Torque: ``A * (rate_gain * (w_des - w) + dw_des/dt)`` less the gyroscopic torque of
    the wheels being steered (``p_i delta_dot_i (cos delta_i, sin delta_i)``), through a
    bounded allocation at the measured steering and wheel speeds (taper, limits) that
@@ -92,6 +96,8 @@ class MinTimeGains:
     #                                    the end (cos 0.8 = 70 % of the authority held there)
     splay_yaw_gain_s: float = 1.5      # splay grows by this times the yaw rate at entry, up
     #                                    to pi/4 (a yaw rate turns e and cannot be removed)
+    yaw_margin_gain_s: float = 3.0     # the braking parabola plans on brake_margin / (1 +
+    #                                    this times the yaw rate at entry)
     entry_splay: bool = True           # splay no more than the pairs are splayed at entry
     handover_momentum_ratio: float = 0.2  # the flight goes to the pd law when the robot's
     #                                    horizontal momentum at entry exceeds this fraction of
@@ -104,6 +110,10 @@ class MinTimeGains:
                 raise ValueError(f'min-time gain {f.name} must be finite and >= 0, got {v!r}')
         if not 0.0 < self.brake_margin <= 1.0:
             raise ValueError('min-time brake_margin must be in (0, 1]')
+
+
+SWAP_MARGIN_RAD = 0.1
+"""The pairs' splay changes sides only when that is nearer by this much (sum of the four)."""
 
 
 def flight_inertia(params: RobotParams, steering_rad: Sequence[float]) -> np.ndarray:
@@ -251,6 +261,7 @@ class MinTimeController:
         self._last_tau: Optional[list[float]] = None
         self._splay_rad: Optional[float] = None
         self._entered_still = False
+        self._entry_yaw_rad_s = 0.0
         self.fallback = fallback
         self.handed_over: Optional[bool] = None   # this flight flown by the fallback
         self._inertia_cache: tuple[Optional[tuple], np.ndarray] = (None, np.eye(3))
@@ -266,6 +277,8 @@ class MinTimeController:
             flip_overshoot_rad=float(values.get('min_time_flip_overshoot_rad',
                                                 d.flip_overshoot_rad)),
             splay_yaw_gain_s=float(values.get('min_time_splay_yaw_gain_s', d.splay_yaw_gain_s)),
+            yaw_margin_gain_s=float(values.get('min_time_yaw_margin_gain_s',
+                                               d.yaw_margin_gain_s)),
             handover_momentum_ratio=float(values.get('min_time_handover_momentum_ratio',
                                                      d.handover_momentum_ratio)),
             brake_direction_weight=float(values.get('min_time_brake_direction_weight',
@@ -323,7 +336,7 @@ class MinTimeController:
         d = self._off_steering if steering_measured_rad is None else \
             np.asarray(steering_measured_rad, dtype=float)
         apart = 0.25 * float((d[0] + d[2]) - (d[1] + d[3]))
-        return min(max(apart, 0.0), g.splay_rad)
+        return min(abs(apart), g.splay_rad)
 
     def _beyond_budget(self, rate_rad_s: np.ndarray, steering_rad: np.ndarray,
                        wheel_speed_rad_s: Sequence[float]) -> bool:
@@ -368,6 +381,7 @@ class MinTimeController:
                                       steering_measured_rad, wheel_speed_rad_s)
         if self._splay_rad is None:     # the flight's first sample: its steering and rates
             self._entered_still = bool(math.hypot(w[0], w[1]) <= g.still_entry_rate_rad_s)
+            self._entry_yaw_rad_s = abs(float(w[2]))
             self._splay_rad = min(math.pi / 4,
                                   self._entry_splay(steering_measured_rad)
                                   + g.splay_yaw_gain_s * abs(float(w[2])))
@@ -389,11 +403,20 @@ class MinTimeController:
             # an axle whose wheel spins fast is never swung across the range (the swing
             # takes the braking authority away while its rotor is gyroscopic): held at the end
             speeds = np.abs(np.asarray(wheel_speed_rad_s, dtype=float))
-            self._target = np.array([
-                held_axle_angle((-math.sin(base + s), math.cos(base + s)), float(used[i]),
-                                lo, hi, bool(speeds[i] < g.flip_speed_rad_s),
-                                g.flip_overshoot_rad)
-                for i, s in enumerate(splay)])
+            def targets(splays):
+                return np.array([
+                    held_axle_angle((-math.sin(base + s), math.cos(base + s)), float(used[i]),
+                                    lo, hi, bool(speeds[i] < g.flip_speed_rad_s),
+                                    g.flip_overshoot_rad)
+                    for i, s in enumerate(splays)])
+            # which pair splays which way does not matter to the authority: the way the
+            # axles are nearer (less swinging, less of its reaction on the yaw), kept unless
+            # the other is nearer by SWAP_MARGIN_RAD (no chattering between the two)
+            mine, swapped = targets(splay), targets(tuple(-x for x in splay))
+            if np.abs(swapped - used).sum() + SWAP_MARGIN_RAD < np.abs(mine - used).sum():
+                self._splay_rad = -sp
+                mine = swapped
+            self._target = mine
         # braking authority about e at the steering the wheels have
         c = inertia @ axis if angle > 1e-9 else np.zeros(3)
         c_norm = float(np.linalg.norm(c))
@@ -405,14 +428,16 @@ class MinTimeController:
         else:
             a_brake = 0.0
         linear = g.angle_gain_1_s * angle
-        parabola = math.sqrt(2.0 * g.brake_margin * a_brake * angle)
+        # a yaw rate turns the tilt axis under the rotors' momentum: plan on less braking
+        margin = g.brake_margin / (1.0 + g.yaw_margin_gain_s * self._entry_yaw_rad_s)
+        parabola = math.sqrt(2.0 * margin * a_brake * angle)
         w_along = float(axis @ w)
         # feed forward the set-point's own rate of change along the way it is followed
         # (w_des falls as the angle does): without it the rate loop lags the braking curve
         if linear <= parabola:
             speed, slope = linear, g.angle_gain_1_s
         else:
-            speed, slope = parabola, (g.brake_margin * a_brake / parabola if parabola > 0 else 0.0)
+            speed, slope = parabola, (margin * a_brake / parabola if parabola > 0 else 0.0)
         accel_ff = -slope * max(w_along, 0.0)
         w_des = axis * speed
         torque = inertia @ (g.rate_gain_1_s * (w_des - w) + axis * accel_ff)

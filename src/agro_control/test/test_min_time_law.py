@@ -153,6 +153,45 @@ def test_a_yawing_release_splays_the_pairs_to_the_cross():
     assert np.allclose(np.abs(step.steering_rad), math.pi / 4, atol=0.05), step.steering_rad
 
 
+
+def test_the_pairs_splay_the_way_the_axles_are_nearer():
+    """Pitched nose-down only, the axles entering with the pairs' roles swapped.
+
+    Front-right and rear-left at -45 deg: they splay that way, instead of each swinging
+    across 90 deg to the mirrored set; and they keep that side.
+    """
+    q = quat(0.0, 20.0)
+    swapped = np.array([-1, 1, -1, 1]) * math.pi / 4
+    for yaw in (0.0, 0.5):            # 0.3 rad of splay, and the cross of a yawing release
+        law = make()
+        law.reset(q)
+        step = law.step(0.0, q, (0.0, 0.0, yaw), swapped, np.zeros(4))
+        assert np.all(step.steering_rad[[0, 2]] < 0) and np.all(step.steering_rad[[1, 3]] > 0)
+        assert np.abs(step.steering_rad - swapped).max() < math.pi / 4, step.steering_rad
+        step = law.step(0.01, q, (0.0, 0.0, 0.0), step.steering_rad, np.zeros(4))
+        assert np.all(step.steering_rad[[0, 2]] < 0), step.steering_rad
+
+
+def test_a_yawing_release_brakes_earlier():
+    """Turning towards level at 3.5 rad/s, 20 deg from it.
+
+    Without yaw the law still asks for more rate; with 1.5 rad/s of yaw (which turns the
+    tilt axis under the rotors' momentum) it already brakes; with ``yaw_margin_gain_s`` 0
+    it would not.
+    """
+    q = quat(0.0, 20.0)
+    axis = tilt_error(q) / np.linalg.norm(tilt_error(q))
+    cross = np.array([1, -1, 1, -1]) * math.pi / 4
+    along = {}
+    for yaw, gain in ((0.0, 3.0), (1.5, 3.0), (1.5, 0.0)):
+        law = make(yaw_margin_gain_s=gain)
+        law.reset(q)
+        step = law.step(0.0, q, 3.5 * axis + np.array([0.0, 0.0, yaw]), cross, np.zeros(4))
+        along[(yaw, gain)] = float(step.output.torque_nm[:2] @ axis[:2])
+    assert along[(0.0, 3.0)] > 0 and along[(1.5, 0.0)] > 0, along
+    assert along[(1.5, 3.0)] < 0, along
+
+
 def test_a_fast_wheel_is_held_at_the_range_end_instead_of_swung_across():
     """Rolled only: the axles must lie along x, at the +90 deg end of the steering range.
 
