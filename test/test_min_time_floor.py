@@ -138,3 +138,22 @@ def test_bad_input_is_one_line_and_exit_2():
         p = subprocess.run([sys.executable, TOOL, *argv], capture_output=True, text=True)
         assert p.returncode == 2, argv
         assert p.stderr.strip().count('\n') == 0 and 'min_time_floor:' in p.stderr, p.stderr
+
+
+def test_a_cached_solution_is_judged_again_when_read(tmp_path):
+    """The replay's verdict is not trusted from the cache.
+
+    A stored entry marked as not replayed is replayed again when read, and counts when it
+    is level and still.
+    """
+    sc = dataclasses.replace(_small_roll(), rate_rad_s=(0.0, 0.0, math.radians(45.0)))
+    cache = min_time_floor.Cache(str(tmp_path))
+    kw = dict(delays_s=(0.0,), modes=('held',), intervals=20, cache=cache)
+    first = min_time_floor.floor_table(ROBOT, [('c', sc)], **kw)['c'][('held', 0.0)]
+    assert first.replay.ok
+    (path,) = tmp_path.glob('*.json')
+    doc = json.loads(path.read_text())
+    doc['replay']['level_still_s'] = float('nan')      # as a stricter judging had left it
+    path.write_text(json.dumps(doc))
+    again = min_time_floor.floor_table(ROBOT, [('c', sc)], **kw)['c'][('held', 0.0)]
+    assert again.replay.ok and again.t_star_s == first.t_star_s

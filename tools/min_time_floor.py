@@ -38,13 +38,15 @@ the exact Hessian), the others with the exact one, each falling back on the othe
 Check: every solution is replayed in agro_sim's Simulation (4 kHz; each physics step takes
 the mean of the optimal torques and steering accelerations over its span, the servos
 following the prescribed acceleration, the motor model's taper applied; ``held`` uses the
-simulator's own servo), then 0.2 s more with the wheels off and the servos stopped. A T* is
+simulator's own servo), then 0.2 s more with the wheels off and the servos stopped (not with
+the yaw left free: level is not kept with the wheels off then). A T* is
 reported only when the replay is level and still (max angle <= 0.5 deg, tilt rate <= 0.1
 rad/s, held to the end) by T* + 1 ms, within the servo's rate and range and with at most 0.1 N m
 cut by the taper between the grid's nodes; the table marks any other with ``(!)``.
 
 Solutions are cached (``--cache``, default results/min_time_floor; keyed by robot.yaml's
-values, the scenario, the mode, the delay and the grid), so a second run and
+values, the scenario, the mode, the delay and the grid; replayed again when read), so a
+second run and
 bench/bench_min_time.py read them. ``--all`` prints the paper's four cases x the three
 modes at 0 and 40 ms (about ten minutes on two busy cores), ``--json`` one document.
 
@@ -830,9 +832,14 @@ def replay_result(robot: RobotParams, scenario, r: FloorResult,
                   preset_alpha_rad: float = math.pi / 4, rate_hz: float = 4000.0) -> Replay:
     """Replay a solution in agro_sim and judge it (level and still at T*, within limits)."""
     held = r.mode == 'held'
+    # with the yaw left free and the rotors holding the rest of the momentum, level is not a
+    # state the robot keeps with the wheels off (the yaw turns the rotors' momentum): the
+    # replay is judged up to T*, not 0.2 s beyond it
+    free_yaw = abs(float(release_state(robot, scenario, r.delay_s)[4][2])) > \
+        YAW_MOMENTUM_FREE_NM_S
     tr = replay_trace(robot, scenario, r.delay_s, r.t_star_s - r.delay_s, r.torque_nm,
                       None if held else r.steer_accel_rad_s2, _preset(preset_alpha_rad),
-                      rate_hz)
+                      rate_hz, hold_after_s=REPLAY_SLACK_S if free_yaw else 0.2)
     t, roll, pitch, rate, speed, steer, steer_rate, cut = tr
     k = int(np.argmin(np.abs(t - r.t_star_s)))
     ls = level_still_time(t, roll, pitch, rate)
@@ -932,6 +939,13 @@ def paper_scenario(name: str, from_driving: bool):
     return apply_overrides(get_scenario(name), {'from_driving': True} if from_driving else {})
 
 
+def _rejudged(robot: RobotParams, scenario, r: 'FloorResult') -> 'FloorResult':
+    """Return a cached solution replayed again (the judging may have changed since)."""
+    if r.replay is None or not len(r.torque_nm):
+        return r
+    return dataclasses.replace(r, replay=replay_result(robot, scenario, r))
+
+
 def floor_table(robot: RobotParams, cases, delays_s: Sequence[float] = (0.0, 0.04),
                 modes: Sequence[str] = MODES, intervals: int = 60, tolerance: bool = False,
                 cache: Optional[Cache] = None, verbose: bool = False, done=None) -> dict:
@@ -946,8 +960,8 @@ def floor_table(robot: RobotParams, cases, delays_s: Sequence[float] = (0.0, 0.0
     for label, sc in cases:
         keys = {(m, d): Cache.key(robot, sc, m, d, intervals, tolerance, preset)
                 for m in MODES for d in delays_s}
-        have = {md: r for md, r in ((md, cache.load(k)) for md, k in keys.items())
-                if r is not None}
+        have = {md: _rejudged(robot, sc, r) for md, r in
+                ((md, cache.load(k)) for md, k in keys.items()) if r is not None}
 
         def report(mode, delay, r, cached, _label=label, _keys=keys):
             if not cached:
