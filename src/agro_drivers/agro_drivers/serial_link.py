@@ -10,6 +10,8 @@ Not thread-safe: use one link from one thread.
 """
 from __future__ import annotations
 
+import os
+import select
 import threading
 import time
 from typing import Any, Callable, Optional, Protocol
@@ -33,11 +35,12 @@ SerialFactory = Callable[..., Any]
 
 DEFAULT_READ_TIMEOUT_S = 0.01
 DEFAULT_WRITE_TIMEOUT_S = 0.5
-"""A write that blocks this long counts as a lost link [s]. pyserial 3.5 checks its write
-timeout after each ``os.write`` even when every byte went out, so a thread preempted for
-longer than the timeout right after writing reads as a timeout: on a loaded computer 0.1 s
-gave spurious 'Write timeout' losses of a healthy port. A board that stops taking bytes
-blocks writes for good; the ODrive's own watchdog (0.2 s) stops its motors meanwhile."""
+"""A port that takes no byte for this long counts as a lost link [s]. The deadline runs from
+the last byte the port took (see :meth:`SerialLink.write`), not from the call: pyserial 3.5
+checks its own write timeout after each ``os.write``, even when every byte went out, so a
+process that lost the CPU past it (0.5-2.4 s stalls were seen on this machine's ptys) read
+as a lost port. A board that stops taking bytes blocks writes for good; the ODrive's own
+watchdog (0.2 s) stops its motors meanwhile."""
 DEFAULT_BACKOFF_INITIAL_S = 0.05
 DEFAULT_BACKOFF_MAX_S = 2.0
 BACKOFF_FACTOR = 2.0
@@ -185,12 +188,41 @@ class SerialLink:
         if self._ser is None and not self.poll_open():
             return False
         try:
-            self._ser.write(data)
+            self._write_all(data)
         except (serial.SerialException, OSError, TypeError, AttributeError) as exc:
             self._lost(exc)
             return False
         self.bytes_written += len(data)
         return True
+
+    def _write_all(self, data: bytes) -> None:
+        """Write every byte of ``data`` to the open port.
+
+        Raises ``serial.SerialTimeoutException`` when the port takes no byte for the write
+        timeout, counted from the last byte it took: a process stalled after a complete
+        write is not a stuck port. A port object without a file descriptor (a stand-in)
+        gets pyserial's own ``write``.
+        """
+        fileno = getattr(self._ser, 'fileno', None)
+        if fileno is None:
+            self._ser.write(data)
+            return
+        fd = fileno()
+        view = memoryview(data)
+        last = self._clock()
+        while view:
+            try:
+                n = os.write(fd, view)
+            except BlockingIOError:
+                n = 0
+            if n:
+                view = view[n:]
+                last = self._clock()
+                continue
+            left = self._write_timeout_s - (self._clock() - last)
+            if left <= 0.0:
+                raise serial.SerialTimeoutException('Write timeout')
+            select.select([], [fd], [], left)
 
     @property
     def line_baud(self) -> Optional[int]:

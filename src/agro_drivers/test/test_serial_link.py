@@ -101,6 +101,55 @@ def test_lost_port_reported_once_then_reopened(tmp_path):
         os.close(slave)
 
 
+
+class StallingClock:
+    """A monotonic clock that jumps 10 s on every reading.
+
+    A process that keeps losing the CPU between the link's steps.
+    """
+
+    def __init__(self) -> None:
+        self.t = 0.0
+
+    def __call__(self) -> float:
+        self.t += 10.0
+        return self.t
+
+
+def test_a_write_is_timed_from_the_last_byte_the_port_took(tmp_path, monkeypatch):
+    """A healthy port keeps its link however long the writer stalls between steps.
+
+    pyserial times its write from the call and so read such stalls as "Write timeout"; a
+    port that takes no more bytes is lost after the write timeout.
+    """
+    log = ListLogger()
+    path = tmp_path / 'ttyW'
+    master, slave = os.openpty()
+    tty.setraw(slave)
+    tty.setraw(master)
+    os.symlink(os.ttyname(slave), path)
+    try:
+        # pyserial's own deadline stalls the same way (its Timeout reads Timeout.TIME)
+        monkeypatch.setattr(serial.serialutil.Timeout, 'TIME', StallingClock())
+        link = SerialLink(str(path), 115200, log, write_timeout_s=0.2, clock=StallingClock())
+        assert link.poll_open()
+        assert all(link.write(b'c 0 2.000000\n') for _ in range(20))
+        assert link.losses == 0 and os.read(master, 4096).startswith(b'c 0 2.000000\n')
+        link.close()
+        monkeypatch.undo()
+        stuck = SerialLink(str(path), 115200, log, write_timeout_s=0.2)
+        assert stuck.poll_open()
+        t0 = time.monotonic()
+        for _ in range(10_000):                  # nobody reads: the pty fills, then blocks
+            if not stuck.write(b'x' * 256):
+                break
+        assert stuck.losses == 1 and 'Write timeout' in log.of('error')[-1]
+        assert 0.15 < time.monotonic() - t0 < 5.0
+    finally:
+        os.close(master)
+        os.close(slave)
+
+
 def test_rejected_settings_fall_back_with_one_warning():
     log = ListLogger()
     opened = []
