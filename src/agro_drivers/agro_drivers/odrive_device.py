@@ -179,7 +179,10 @@ class OdriveDevice:
         if not self._send(request, feeds_watchdog=False):
             return None
         deadline = time.monotonic() + self.config.reply_timeout_s
-        while time.monotonic() < deadline:
+        while True:
+            # read before looking at the clock: a thread that lost the CPU past the
+            # deadline still takes the reply that arrived meanwhile (else it would count
+            # as no reply, and the next query would take it as its own)
             data = self.link.read()
             if not self.link.is_open:
                 return None
@@ -194,6 +197,8 @@ class OdriveDevice:
                     continue            # a late answer to an earlier write
 
                 return line
+            if time.monotonic() >= deadline:
+                break
         self.reply_timeouts += 1
         self.last_problem = f'no reply to {request.strip()!r} in {self.config.reply_timeout_s:g} s'
         self._log.debug(f'ODrive: {self.last_problem}')
