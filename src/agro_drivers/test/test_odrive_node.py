@@ -541,3 +541,47 @@ def test_process_logs_name_once_and_bad_parameter_exits_2(tmp_path):
     assert bad.returncode == 2
     assert bad.stderr.strip().splitlines() == [
         'error: odrive_front: parameter directions[1] = 2: must be in [-1, 1], 2 values']
+
+
+class _Quiet:
+    def debug(self, msg): pass
+
+    def info(self, msg): pass
+
+    def warning(self, msg): pass
+
+    def error(self, msg): pass
+
+
+class _AnsweringLink:
+    """A link whose board has already answered when the driver looks."""
+
+    is_open = True
+
+    def __init__(self, reply: bytes) -> None:
+        self.reply, self.written = reply, []
+
+    def write(self, data: bytes) -> bool:
+        self.written.append(data)
+        return True
+
+    def read(self) -> bytes:
+        data, self.reply = self.reply, b''
+        return data
+
+
+def test_a_reply_that_arrived_while_the_driver_was_preempted_is_taken(monkeypatch):
+    """The driver thread loses the CPU right after sending past the reply deadline.
+
+    The reply is already there when it runs again: it is this query's answer, not "no
+    reply" (and the next query's).
+    """
+    from agro_drivers import odrive_device
+    clock = iter(float(k) for k in range(1000))      # every reading 1 s later
+    monkeypatch.setattr(odrive_device.time, 'monotonic', lambda: next(clock))
+    link = _AnsweringLink(b'0.500000 0.000000\r\n')
+    dev = odrive_device.OdriveDevice(
+        link, odrive_device.OdriveConfig(0.2, 0.02, 0.5, 0.05, 0.2), _Quiet(), lambda: 0,
+        lambda *a: None)
+    assert dev.query('f 0\n') == '0.500000 0.000000'
+    assert dev.reply_timeouts == 0 and dev.device_messages == 0
