@@ -29,6 +29,7 @@ import numpy as np
 from agro_control.attitude_law import FreefallController
 from agro_control.min_time_law import MinTimeController
 from agro_control.robot_model import RobotParams
+from agro_bringup.metrics import held_to_end
 from agro_bringup.param_files import node_values, robot_params
 from agro_control.rotations import euler_from_quat
 from agro_sim.imu_model import ImuModel, ImuNoise
@@ -126,12 +127,8 @@ def core_throw(robot: RobotParams, scenario, law: str, delay_s: float = 0.04,
             raise RuntimeError('no touchdown within 5 s')
     td = sim.touchdown(0)
     t_arr, tilt_arr, rate_arr = np.array(times), np.array(tilt), np.array(rate)
-    ok = (tilt_arr <= math.radians(LEVEL_DEG)) & (rate_arr <= STILL_RAD_S)
-    if ok.size and ok[-1]:
-        bad = np.nonzero(~ok)[0]
-        level_still = float(t_arr[0] if bad.size == 0 else t_arr[bad[-1] + 1])
-    else:
-        level_still = float('nan')
+    k = held_to_end((tilt_arr <= math.radians(LEVEL_DEG)) & (rate_arr <= STILL_RAD_S))
+    level_still = float('nan') if k is None else float(t_arr[k])
     return CoreThrow(td.touchdown_time_s - td.release_time_s, math.degrees(td.roll_rad),
                      math.degrees(td.pitch_rad), float(np.linalg.norm(td.angular_velocity_rad_s)),
                      td.contact_spread_s, level_still, peak, np.array(timings),

@@ -70,6 +70,7 @@ from typing import Optional, Sequence
 import numpy as np
 
 from agro_control.robot_model import RobotParams
+from agro_bringup.metrics import held_to_end
 from agro_bringup.param_files import robot_params
 from agro_control.rotations import euler_from_quat
 from agro_control.wheel_mode import WheelMode
@@ -735,12 +736,9 @@ def level_still_time(t_s: np.ndarray, roll_rad: np.ndarray, pitch_rad: np.ndarra
     max(|roll|, |pitch|) <= 0.5 deg and the tilt rate (body x, y) <= 0.1 rad/s hold to the
     end of the record (nan when they do not hold at the end).
     """
-    ok = ((np.maximum(np.abs(roll_rad), np.abs(pitch_rad)) <= math.radians(LEVEL_DEG))
-          & (np.linalg.norm(np.asarray(rate_rad_s)[..., :2], axis=-1) <= STILL_RAD_S))
-    if not ok[-1]:
-        return float('nan')
-    bad = np.nonzero(~ok)[0]
-    return float(t_s[0] if bad.size == 0 else t_s[bad[-1] + 1])
+    k = held_to_end((np.maximum(np.abs(roll_rad), np.abs(pitch_rad)) <= math.radians(LEVEL_DEG))
+                    & (np.linalg.norm(np.asarray(rate_rad_s)[..., :2], axis=-1) <= STILL_RAD_S))
+    return float('nan') if k is None else float(t_s[k])
 
 
 def replay(robot: RobotParams, scenario, delay_s: float, t_opt_s: float,

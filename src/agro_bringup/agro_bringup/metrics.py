@@ -543,6 +543,15 @@ def _durations(t_s: np.ndarray) -> np.ndarray:
     return np.append(gaps, np.median(gaps))
 
 
+def held_to_end(ok: np.ndarray) -> Optional[int]:
+    """Return the first index from which ``ok`` holds to its end (None: not at its end)."""
+    ok = np.asarray(ok, dtype=bool)
+    if not ok.size or not ok[-1]:
+        return None
+    bad = np.nonzero(~ok)[0]
+    return int(bad[-1]) + 1 if bad.size else 0
+
+
 def compute_figures(series: ThrowSeries, *, release_threshold_g: float = 0.3,
                     release_min_samples: int = 3, touchdown_threshold_g: float = 2.0,
                     settle_tolerance_deg: float = 2.0, level_tolerance_deg: float = 0.5,
@@ -600,21 +609,17 @@ def compute_figures(series: ThrowSeries, *, release_threshold_g: float = 0.3,
             window = (t >= t_td) & (t <= t_td + peak_window_s)
             figs['peak_accel_g'] = float(series.accel_g[window].max())
             figs['imu_clipped'] = imu_clipped(series.imu_accel_m_s2[window])
-        flight = np.abs(rp_deg[i_rel:end]) <= settle_tolerance_deg
-        within = flight.all(axis=1)
-        if len(within) and within[-1]:
-            outside = np.nonzero(~within)[0]
-            k = i_rel + (int(outside[-1]) + 1 if len(outside) else 0)
-            figs['settle_time_s'] = float(t[k]) - t_rel
+        k = held_to_end((np.abs(rp_deg[i_rel:end]) <= settle_tolerance_deg).all(axis=1))
+        if k is not None:
+            figs['settle_time_s'] = float(t[i_rel + k]) - t_rel
         if ev.touchdown_index is not None and ev.touchdown_index > i_rel:
             seg = slice(i_rel, ev.touchdown_index)
             ok = ((np.abs(rp_deg[seg]) <= level_tolerance_deg).all(axis=1)
                   & (np.linalg.norm(series.imu_gyro_rad_s[seg], axis=1)
                      <= still_tolerance_rad_s))
-            if ok[-1]:
-                bad = np.nonzero(~ok)[0]
-                k = i_rel + (int(bad[-1]) + 1 if len(bad) else 0)
-                figs['level_still_time_s'] = float(t[k]) - t_rel
+            k = held_to_end(ok)
+            if k is not None:
+                figs['level_still_time_s'] = float(t[i_rel + k]) - t_rel
         for t_mode, name in entries:
             if name == 'FREEFALL' and t_mode >= t_rel - detection_tolerance_s:
                 figs['detection_delay_s'] = float(t_mode) - t_rel

@@ -248,3 +248,10 @@ def test_namespaced_bag_is_read_by_namespace_or_topic(tmp_path, synthetic_throw)
     assert set(only_imu.topics) == {metrics.IMU_TOPIC}
     with pytest.raises(BagError, match='has no /agro3/imu/data'):
         metrics.series_from_bag(reader, namespace='/agro3')
+
+
+def test_held_to_end_is_the_first_index_of_the_last_run():
+    assert metrics.held_to_end([True, False, True, True]) == 2
+    assert metrics.held_to_end([True, True]) == 0
+    assert metrics.held_to_end([True, False]) is None
+    assert metrics.held_to_end([]) is None
