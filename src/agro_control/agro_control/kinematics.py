@@ -42,6 +42,16 @@ def reaction_matrix(steering_rad: Sequence[float]) -> np.ndarray:
     return np.vstack([np.sin(delta), -np.cos(delta)])
 
 
+def axle_directions(steering_rad: Sequence[float]) -> np.ndarray:
+    """Return the rotors' spin axes n_i = (-sin delta_i, cos delta_i, 0) in base_link, (4, 3).
+
+    A wheel torque tau_i puts ``-tau_i n_i`` on the base (:func:`reaction_matrix` is
+    ``-n_xy`` transposed).
+    """
+    delta = as_array(steering_rad)
+    return np.stack([-np.sin(delta), np.cos(delta), np.zeros(4)], axis=1)
+
+
 def base_torque(wheel_torque_nm: Sequence[float], steering_rad: Sequence[float]) -> np.ndarray:
     """Reaction torque (tau_x, tau_y) on the base [N m] from four wheel torques [N m]."""
     return reaction_matrix(steering_rad) @ as_array(wheel_torque_nm)

@@ -68,6 +68,7 @@ import numpy as np
 from agro_control.allocation import (AllocationResult, TorqueAllocator, solve_box_qp,
                                      wheel_torque_limits)
 from agro_control.attitude_law import AttitudeOutput, FreefallController, FreefallStep
+from agro_control.kinematics import axle_directions
 from agro_control.robot_model import RobotParams
 
 
@@ -122,8 +123,7 @@ def flight_inertia(params: RobotParams, steering_rad: Sequence[float]) -> np.nda
     ``J_sys(delta) - J_spin sum n_i n_i^T`` (the simulator's rate matrix; base plus modules
     about the system centre of mass).
     """
-    d = np.asarray(steering_rad, dtype=float)
-    axle = np.stack([-np.sin(d), np.cos(d), np.zeros(4)], axis=1)
+    axle = axle_directions(steering_rad)
     r_w = params.steering_positions_m + (params.axle_side * params.steering_offset_m)[:, None] \
         * axle
     r_c = params.wheel_module_mass_kg / params.total_mass_kg * r_w.sum(axis=0)
@@ -322,6 +322,16 @@ class MinTimeController:
         return np.array([float(np.sum(p * rate * np.cos(steering_rad))),
                          float(np.sum(p * rate * np.sin(steering_rad)))])
 
+    def _splay_targets(self, base_rad: float, splays: Sequence[float], used: np.ndarray,
+                       speeds: np.ndarray) -> np.ndarray:
+        """Steering targets [rad] for axles at ``base_rad + splays[i]`` (held_axle_angle each)."""
+        pr, g = self.params, self.gains
+        return np.array([
+            held_axle_angle((-math.sin(base_rad + s), math.cos(base_rad + s)), float(used[i]),
+                            pr.steering_min_rad, pr.steering_max_rad,
+                            bool(speeds[i] < g.flip_speed_rad_s), g.flip_overshoot_rad)
+            for i, s in enumerate(splays)])
+
     def _entry_splay(self, steering_measured_rad: Optional[Any]) -> float:
         """Return the pairs' splay [rad] for a flight entered at this steering.
 
@@ -346,7 +356,7 @@ class MinTimeController:
         rotors' at no-load speed, ``4 J_spin w_no_load``.
         """
         pr = self.params
-        axles = np.stack([-np.sin(steering_rad), np.cos(steering_rad), np.zeros(4)], axis=1)
+        axles = axle_directions(steering_rad)
         spin = axles @ rate_rad_s + np.asarray(wheel_speed_rad_s, dtype=float)
         h = self._inertia(steering_rad) @ rate_rad_s + \
             pr.wheel_spin_inertia_kg_m2 * (spin @ axles)
@@ -384,7 +394,7 @@ class MinTimeController:
             self._entry_yaw_rad_s = abs(float(w[2]))
             self._splay_rad = min(math.pi / 4,
                                   self._entry_splay(steering_measured_rad)
-                                  + g.splay_yaw_gain_s * abs(float(w[2])))
+                                  + g.splay_yaw_gain_s * self._entry_yaw_rad_s)
         if self._target is None:
             self._target = (self._off_steering.copy() if steering_measured_rad is None
                             else np.asarray(steering_measured_rad, dtype=float).copy())
@@ -396,23 +406,17 @@ class MinTimeController:
         # steering: axles parallel to the torque that turns the base about e
         if angle > g.steer_freeze_rad:
             c = inertia @ axis
-            lo, hi = pr.steering_min_rad, pr.steering_max_rad
             sp = self._splay_rad
             splay = (sp, -sp, sp, -sp)
             base = math.atan2(-c[0], c[1])
             # an axle whose wheel spins fast is never swung across the range (the swing
             # takes the braking authority away while its rotor is gyroscopic): held at the end
             speeds = np.abs(np.asarray(wheel_speed_rad_s, dtype=float))
-            def targets(splays):
-                return np.array([
-                    held_axle_angle((-math.sin(base + s), math.cos(base + s)), float(used[i]),
-                                    lo, hi, bool(speeds[i] < g.flip_speed_rad_s),
-                                    g.flip_overshoot_rad)
-                    for i, s in enumerate(splays)])
             # which pair splays which way does not matter to the authority: the way the
             # axles are nearer (less swinging, less of its reaction on the yaw), kept unless
             # the other is nearer by SWAP_MARGIN_RAD (no chattering between the two)
-            mine, swapped = targets(splay), targets(tuple(-x for x in splay))
+            mine = self._splay_targets(base, splay, used, speeds)
+            swapped = self._splay_targets(base, tuple(-x for x in splay), used, speeds)
             if np.abs(swapped - used).sum() + SWAP_MARGIN_RAD < np.abs(mine - used).sum():
                 self._splay_rad = -sp
                 mine = swapped
@@ -422,7 +426,7 @@ class MinTimeController:
         c_norm = float(np.linalg.norm(c))
         if c_norm > 0.0:
             c_hat = c / c_norm
-            axles = np.stack([-np.sin(used), np.cos(used)], axis=1)
+            axles = axle_directions(used)[:, :2]
             brake_nm = pr.motor_torque_limit_nm * float(np.abs(axles @ c_hat[:2]).sum())
             a_brake = brake_nm / c_norm
         else:
@@ -443,13 +447,13 @@ class MinTimeController:
         torque = inertia @ (g.rate_gain_1_s * (w_des - w) + axis * accel_ff)
         if g.gyro_compensation:
             torque[:2] -= self._gyro_torque(used, wheel_speed_rad_s)
-        # braking (the demand opposes the rate): the torque's size matters more than its
-        # direction, which the axles swung off the error axis cannot give exactly
         # a flight that started still, spinning up while the axles swing: more of the
         # torque along the axles where they are (the optimum gives the full torque from the
         # first sample and swings out later the rate it gave off the error axis)
         swinging = bool(self._entered_still and
                         np.max(np.abs(self._target - used)) > g.swing_tolerance_rad)
+        # braking (the demand opposes the rate): the torque's size matters more than its
+        # direction, which the axles swung off the error axis cannot give exactly
         r = self._allocate(torque[:2], used, wheel_speed_rad_s,
                            braking=float(torque[:2] @ w[:2]) < 0.0, swinging=swinging)
         out = AttitudeOutput(e, w, torque, 0.0, 0.0, self._target)

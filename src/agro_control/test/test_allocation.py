@@ -94,3 +94,11 @@ def test_non_finite_input_gives_zero_torque_not_an_exception(params, bad):
     assert list(r.wheel_torque_nm) == [0.0] * 4
     ok = a.allocate([1.0, 1.0], [0.7, -0.7, 0.7, -0.7], [0.0] * 4)   # and it goes on
     assert np.all(np.isfinite(ok.wheel_torque_nm)) and np.any(ok.wheel_torque_nm)
+
+
+def test_axles_are_the_reaction_reversed_and_driving_axles_point_left():
+    d = np.array([0.3, -0.7, 1.2, -1.5])
+    n = k.axle_directions(d)
+    np.testing.assert_allclose(n[:, :2].T, -k.reaction_matrix(d))
+    np.testing.assert_allclose(n[:, 2], 0.0)
+    np.testing.assert_allclose(k.axle_directions(np.zeros(4)), [[0.0, 1.0, 0.0]] * 4)
