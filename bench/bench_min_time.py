@@ -238,13 +238,8 @@ def floor_t_star(floor, robot: RobotParams, scenario, delay_s: float) -> float:
 
     nan when the floor tool has no replayed answer for the case.
     """
-    cache = floor.Cache(floor.DEFAULT_CACHE_DIR)
-    table = floor.floor_table(robot, [('case', scenario)], (delay_s,), ('independent',),
-                              cache=cache)
-    r = table['case'].get(('independent', delay_s))
-    ok = r is not None and r.solver_status.startswith('optimal') and r.replay is not None \
-        and r.replay.ok
-    return r.t_star_s if ok else float('nan')
+    t_star = floor.replayed_t_star_s(robot, scenario, delay_s)
+    return float('nan') if t_star is None else t_star
 
 
 def fixed_work_times(samples: int = 2000) -> np.ndarray:

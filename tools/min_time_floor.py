@@ -245,6 +245,11 @@ def _in_flight(scenario):
                                hold_time_s=0.0)
 
 
+def keeps_yaw(h_w: Sequence[float]) -> bool:
+    """Whether a start with this world angular momentum [N m s] ends level still yawing."""
+    return abs(float(np.asarray(h_w, dtype=float)[2])) > YAW_MOMENTUM_FREE_NM_S
+
+
 def release_state(robot: RobotParams, scenario, delay_s: float):
     """Return the simulator's state at control start.
 
@@ -326,7 +331,7 @@ class _Problem:
         # a release with angular momentum about the vertical keeps it (as a yaw rate once
         # level): then the yaw rate is left free at the end; else it ends at 0 as well
         # (which the momentum implies, but the solver is given it)
-        free_yaw = abs(float(np.asarray(h_w)[2])) > YAW_MOMENTUM_FREE_NM_S
+        free_yaw = keeps_yaw(h_w)
         tau_max, w0 = robot.motor_torque_limit_nm, robot.motor_no_load_speed_rad_s
         rate_max, acc_max = robot.steering_rate_limit_rad_s, robot.steering_accel_limit_rad_s2
         self.p_scale = robot.wheel_spin_inertia_kg_m2 * w0
@@ -833,8 +838,7 @@ def replay_result(robot: RobotParams, scenario, r: FloorResult,
     # with the yaw left free and the rotors holding the rest of the momentum, level is not a
     # state the robot keeps with the wheels off (the yaw turns the rotors' momentum): the
     # replay is judged up to T*, not 0.2 s beyond it
-    free_yaw = abs(float(release_state(robot, scenario, r.delay_s)[4][2])) > \
-        YAW_MOMENTUM_FREE_NM_S
+    free_yaw = keeps_yaw(release_state(robot, scenario, r.delay_s)[4])
     tr = replay_trace(robot, scenario, r.delay_s, r.t_star_s - r.delay_s, r.torque_nm,
                       None if held else r.steer_accel_rad_s2, _preset(preset_alpha_rad),
                       rate_hz, hold_after_s=REPLAY_SLACK_S if free_yaw else 0.2)
@@ -969,6 +973,19 @@ def floor_table(robot: RobotParams, cases, delays_s: Sequence[float] = (0.0, 0.0
         table[label] = solve_case(robot, sc, delays_s, modes, intervals, tolerance, preset,
                                   verbose, report, known=have)
     return table
+
+
+def replayed_t_star_s(robot: RobotParams, scenario, delay_s: float,
+                      mode: str = 'independent', cache: Optional[Cache] = None
+                      ) -> Optional[float]:
+    """Return T* [s from release] of one case from the cache (solved when missing).
+
+    None when it did not solve to optimal or did not replay level and still.
+    """
+    cache = cache or Cache(DEFAULT_CACHE_DIR)
+    r = floor_table(robot, [('case', scenario)], (delay_s,), (mode,),
+                    cache=cache)['case'].get((mode, delay_s))
+    return r.t_star_s if _good(r) else None
 
 
 def _scenario(name: str, from_driving: bool, args) -> object:

@@ -27,12 +27,12 @@ sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 
 import min_time_floor as floor  # noqa: E402
 
-from agro_bringup.envelope import error_deg, scenario_of  # noqa: E402
+from agro_bringup.envelope import (EQUAL_ERROR_DEG, TARGET_ERROR_DEG, error_deg,  # noqa: E402
+                                   scenario_of)
 from agro_bringup.param_files import robot_params  # noqa: E402
 
 INPUT_KEYS = ('scenario', 'from_driving', 'roll_rate_deg_s', 'pitch_rate_deg_s',
               'yaw_rate_deg_s')
-WITHIN_DEG = 2.0
 
 
 def _key(cell: dict[str, Any]) -> tuple:
@@ -53,13 +53,7 @@ def _scenario(cell: dict[str, Any]):
 def t_star_s(robot, cell: dict[str, Any], delay_s: float,
              cache: floor.Cache) -> Optional[float]:
     """T* [s from release] of one cell (independent steering), None when it did not solve."""
-    sc = _scenario(cell)
-    table = floor.floor_table(robot, [('cell', sc)], (delay_s,), ('independent',),
-                              cache=cache)
-    r = table['cell'].get(('independent', delay_s))
-    ok = r is not None and r.solver_status.startswith('optimal') and r.replay is not None \
-        and r.replay.ok
-    return r.t_star_s if ok else None
+    return floor.replayed_t_star_s(robot, _scenario(cell), delay_s, cache=cache)
 
 
 def judge(cells: Sequence[dict[str, Any]], robot=None,
@@ -83,12 +77,12 @@ def judge(cells: Sequence[dict[str, Any]], robot=None,
         if leaves is None:
             verdict = 'no floor'
         elif leaves:
-            verdict = 'within 2 deg' if mine <= WITHIN_DEG else 'MISSES 2 deg'
-        elif mine <= WITHIN_DEG:
+            verdict = 'within 2 deg' if mine <= TARGET_ERROR_DEG else 'MISSES 2 deg'
+        elif mine <= TARGET_ERROR_DEG:
             verdict = 'within 2 deg'
-        elif mine < theirs - 1e-9:
+        elif mine < theirs - EQUAL_ERROR_DEG:
             verdict = 'beats pd'
-        elif abs(mine - theirs) <= 1e-9:
+        elif abs(mine - theirs) <= EQUAL_ERROR_DEG:
             verdict = 'equal to pd'
         else:
             verdict = 'WORSE than pd'
