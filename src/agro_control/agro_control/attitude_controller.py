@@ -92,10 +92,14 @@ PARAMS = {
         'margin divided by (1 + this times that rate): the yaw turns the tilt axis under the '
         "rotors' momentum", 's', 0.0, 100.0),
     'min_time_handover_momentum_ratio': Param(
-        0.2, "min-time: a release turning towards level with a horizontal angular momentum "
-        "(base and rotors) above this share of the four rotors' at no-load speed is flown by "
-        "the pd law", '',
+        0.2, "min-time: a release that starts still and turns towards level with a horizontal "
+        "angular momentum (base and rotors) above this share of the four rotors' at no-load "
+        "speed is flown by the MPC (by the pd law with min_time_tumble_mpc false)", '',
         0.0, 100.0),
+    'min_time_tumble_mpc': Param(
+        True, 'min-time: the releases of the hand-over above and those entering FREEFALL '
+        'turning about the vertical (above 0.3 rad/s) are flown by the model-predictive '
+        'controller (tumble_mpc.py); false: by the feedback law, the hand-over by pd'),
     'min_time_brake_direction_weight': Param(
         2.0, 'min-time: while the demanded torque opposes the body rate (braking), the '
         'allocation weighs the torque error across the demand this much against along it '

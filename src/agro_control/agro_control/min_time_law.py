@@ -66,10 +66,11 @@ from typing import Any, Mapping, Optional, Sequence
 import numpy as np
 
 from agro_control.allocation import (AllocationResult, TorqueAllocator, solve_box_qp,
-                                     wheel_torque_limits)
+                                     wheel_torque_bounds, wheel_torque_limits)
 from agro_control.attitude_law import AttitudeOutput, FreefallController, FreefallStep
-from agro_control.kinematics import axle_directions
+from agro_control.kinematics import axle_directions, base_torque
 from agro_control.robot_model import RobotParams
+from agro_control.tumble_mpc import TumbleMpc
 
 
 @dataclasses.dataclass(frozen=True)
@@ -90,7 +91,8 @@ class MinTimeGains:
     swing_direction_weight: float = 50.0  # the same while a flight that started still
     #                                    spins up with an axle still swinging to its target
     swing_tolerance_rad: float = 0.1   # ... more than this from it
-    still_entry_rate_rad_s: float = 0.3  # "started still": |horizontal rate| at entry below
+    still_entry_rate_rad_s: float = 0.3  # "started still": |horizontal rate| at entry below;
+    #                                    a yaw rate above it at entry: the MPC flies
     flip_speed_rad_s: float = 40.0     # an axle flips across the steering range only while
     #                                    its wheel turns slower than this (else: held at the end)
     flip_overshoot_rad: float = 0.8    # ... and only when its direction lies this far beyond
@@ -100,9 +102,9 @@ class MinTimeGains:
     yaw_margin_gain_s: float = 3.0     # the braking parabola plans on brake_margin / (1 +
     #                                    this times the yaw rate at entry)
     entry_splay: bool = True           # splay no more than the pairs are splayed at entry
-    handover_momentum_ratio: float = 0.2  # the flight goes to the pd law when the robot's
-    #                                    horizontal momentum at entry exceeds this fraction of
-    #                                    the rotors' (4 J_spin w_no_load)
+    handover_momentum_ratio: float = 0.2  # the flight goes to the MPC (without one: the pd
+    #                                    law) when the robot's horizontal momentum at entry
+    #                                    exceeds this fraction of the rotors' (4 J_spin w0)
 
     def __post_init__(self) -> None:
         for f in dataclasses.fields(self):
@@ -233,6 +235,20 @@ def weighted_allocation(params: RobotParams, torque_nm: Sequence[float],
         iterations=iterations)
 
 
+def flown_by_mpc(rate_rad_s: Sequence[float], beyond_budget: bool,
+                 yaw_rate_rad_s: float) -> bool:
+    """Return whether a flight entered at this body rate goes to the MPC.
+
+    The releases this law's plan (spin up, then brake on the parabola: the minimum-time
+    solutions' structure from rest) cannot absorb: those that turn towards level with the
+    momentum beyond the budget (``beyond_budget``, the hand-over), and those that turn
+    about the vertical faster than ``yaw_rate_rad_s`` (a yaw rate turns the tilt axis under
+    the rotors' momentum, which only steering can follow). What either must do is set by
+    the momentum it has, over the next fraction of a second: the MPC's horizon.
+    """
+    return bool(beyond_budget) or abs(float(rate_rad_s[2])) > yaw_rate_rad_s
+
+
 class MinTimeController:
     """The min-time law with the bounded allocation.
 
@@ -244,14 +260,17 @@ class MinTimeController:
     :param gains: the law's tuning.
     :param enabled: False: zero torque, steering held at ``off_steering_rad``.
     :param off_steering_rad: the steering of the controller-off runs.
-    :param fallback: the law that flies the releases beyond the momentum budget (None:
-        no hand-over).
+    :param fallback: without ``mpc``, the law that flies the releases towards level beyond
+        the momentum budget (None: no hand-over).
+    :param mpc: the planner that flies tumbling releases (:func:`flown_by_mpc`; None: all
+        by this law and ``fallback``).
     """
 
     def __init__(self, params: RobotParams, allocator: TorqueAllocator,
                  gains: MinTimeGains = MinTimeGains(), enabled: bool = True,
                  off_steering_rad: Sequence[float] = (0.0, 0.0, 0.0, 0.0),
-                 fallback: Optional[FreefallController] = None) -> None:
+                 fallback: Optional[FreefallController] = None,
+                 mpc: Optional[TumbleMpc] = None) -> None:
         self.params = params
         self.allocator = allocator
         self.gains = gains
@@ -264,6 +283,8 @@ class MinTimeController:
         self._entry_yaw_rad_s = 0.0
         self.fallback = fallback
         self.handed_over: Optional[bool] = None   # this flight flown by the fallback
+        self.mpc = mpc
+        self.by_mpc: Optional[bool] = None        # this flight flown by the MPC (until it fails)
         self._inertia_cache: tuple[Optional[tuple], np.ndarray] = (None, np.eye(3))
         self._zero = np.zeros(4)
 
@@ -283,9 +304,13 @@ class MinTimeController:
                                                      d.handover_momentum_ratio)),
             brake_direction_weight=float(values.get('min_time_brake_direction_weight',
                                                     d.brake_direction_weight)))
+        mpc = None
+        if bool(values.get('min_time_tumble_mpc', True)):
+            mpc = TumbleMpc(params)
+            mpc.warm_up()
         return cls(params, TorqueAllocator.from_mapping(params, values), gains,
                    bool(values['enabled']), (alpha, -alpha, alpha, -alpha),
-                   FreefallController.from_mapping(params, values))
+                   FreefallController.from_mapping(params, values), mpc)
 
     def reset(self, quat_xyzw: Sequence[float]) -> None:
         """Start a flight: forget the steering target and the allocator's warm start."""
@@ -293,6 +318,9 @@ class MinTimeController:
         self._last_tau = None
         self._splay_rad = None
         self.handed_over = None
+        self.by_mpc = None
+        if self.mpc is not None:
+            self.mpc.reset()
         self.allocator.reset()
         if self.fallback is not None:
             self.fallback.reset(quat_xyzw)
@@ -363,6 +391,34 @@ class MinTimeController:
         budget = 4.0 * pr.wheel_spin_inertia_kg_m2 * pr.motor_no_load_speed_rad_s
         return math.hypot(h[0], h[1]) > self.gains.handover_momentum_ratio * budget
 
+    def _mpc_step(self, time_s: float, quat_xyzw: Sequence[float], e: np.ndarray,
+                  w: np.ndarray, steering_measured_rad: Optional[Any],
+                  wheel_speed_rad_s: Sequence[float]) -> Optional[FreefallStep]:
+        """One sample planned by the MPC (None when its QP failed).
+
+        Its torques within the limits at the measured wheel speeds; its steering rates as
+        a target ahead of the measured angle by rate / ``servo_gain_1_s``.
+        """
+        pr = self.params
+        used = self._off_steering if steering_measured_rad is None else \
+            np.asarray(steering_measured_rad, dtype=float)
+        cmd = self.mpc.solve(time_s, quat_xyzw, w, used, wheel_speed_rad_s)
+        if cmd is None:
+            return None
+        lo, hi = wheel_torque_bounds(pr, wheel_speed_rad_s)
+        tau = np.clip(cmd.wheel_torque_nm, lo, hi)
+        self._target = np.clip(used + cmd.steering_rate_rad_s / self.gains.servo_gain_1_s,
+                               pr.steering_min_rad, pr.steering_max_rad)
+        achieved = base_torque(tau, used)
+        tol = 1e-9 * pr.motor_torque_limit_nm
+        alloc = AllocationResult(
+            wheel_torque_nm=tau, achieved_torque_nm=achieved, unsaturated_nm=np.zeros(4),
+            lower_nm=lo, upper_nm=hi,
+            saturated=bool(np.any(tau <= lo + tol) or np.any(tau >= hi - tol)), iterations=0)
+        out = AttitudeOutput(e, w, np.array([achieved[0], achieved[1], 0.0]), 0.0, 0.0,
+                             self._target)
+        return FreefallStep(out, tau, self._target.copy(), used, alloc)
+
     def _inertia(self, steering_rad: np.ndarray) -> np.ndarray:
         key = tuple(np.round(steering_rad, 2))
         if self._inertia_cache[0] != key:
@@ -382,10 +438,18 @@ class MinTimeController:
             out = AttitudeOutput(e, w, np.zeros(3), 0.0, 0.0, self._off_steering)
             return FreefallStep(out, self._zero, self._off_steering, used, None)
         if self.handed_over is None:    # the flight's first sample: its momentum
-            self.handed_over = self.fallback is not None and float(e @ w) > 0.0 and \
-                self._beyond_budget(w, self._off_steering if steering_measured_rad is None
-                                    else np.asarray(steering_measured_rad, dtype=float),
-                                    wheel_speed_rad_s)
+            entry = self._off_steering if steering_measured_rad is None else \
+                np.asarray(steering_measured_rad, dtype=float)
+            beyond = float(e @ w) > 0.0 and self._beyond_budget(w, entry, wheel_speed_rad_s)
+            self.by_mpc = self.mpc is not None and flown_by_mpc(
+                w, beyond, g.still_entry_rate_rad_s)
+            self.handed_over = self.mpc is None and self.fallback is not None and beyond
+        if self.by_mpc:
+            st = self._mpc_step(time_s, quat_xyzw, e, w, steering_measured_rad,
+                                wheel_speed_rad_s)
+            if st is not None:
+                return st
+            self.by_mpc = False         # the QP failed: this law flies the rest
         if self.handed_over:
             return self.fallback.step(time_s, quat_xyzw, angular_velocity_rad_s,
                                       steering_measured_rad, wheel_speed_rad_s)

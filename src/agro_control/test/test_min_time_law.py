@@ -237,15 +237,15 @@ def test_the_flip_gains_come_from_the_controller_parameters():
     assert (gains.splay_yaw_gain_s, gains.handover_momentum_ratio) == (0.0, 2.0)
 
 
-def test_a_release_beyond_the_rotors_momentum_towards_level_is_flown_by_pd():
+def test_a_release_beyond_the_rotors_momentum_towards_level_is_handed_over():
     """Pitched nose-down 20 deg, turning towards level at 2 rad/s.
 
-    3 N m s, 0.68 of the rotors' 4.4: the pd law flies it (the paper's 45 deg cross);
-    turning away, min-time keeps it (the pairs at +-0.3 rad about y); with the hand-over
-    share raised, too. Turning towards level at 0.8 rad/s with the rotors at rest (0.21
-    of 4.4) the pd law flies it too; but not when the rotors hold that momentum in
-    reverse (the ground drive spun them up while the robot was already falling: the robot
-    as a whole does not turn, the ledge from driving).
+    3 N m s, 0.68 of the rotors' 4.4: the MPC flies it (with min_time_tumble_mpc false,
+    the pd law, at the paper's 45 deg cross); turning away, min-time keeps it (the pairs at
+    +-0.3 rad about y); with the hand-over share raised, too. Turning towards level at 0.8
+    rad/s with the rotors at rest (0.21 of 4.4) it is handed over too; but not when the
+    rotors hold that momentum in reverse (the ground drive spun them up while the robot was
+    already falling: the robot as a whole does not turn, the ledge from driving).
     """
     from agro_control.attitude_controller import PARAMS
     values = {k: p.default for k, p in PARAMS.items()}
@@ -258,17 +258,22 @@ def test_a_release_beyond_the_rotors_momentum_towards_level_is_flown_by_pd():
     axles_y = np.cos(preset)
     reverse = -(inertia[1, 1] * -0.8) / (ROBOT.wheel_spin_inertia_kg_m2 * 4 * axles_y) \
         - axles_y * -0.8
-    for rate, share, wheels, steer in ((-2.0, 0.45, still, math.pi / 4),
-                                       (2.0, 0.45, still, splay),
-                                       (-2.0, 1.0, still, splay),
-                                       (-0.8, None, still, math.pi / 4),
-                                       (-0.8, None, reverse, splay)):
+    for rate, share, wheels, over in ((-2.0, 0.45, still, True),
+                                      (2.0, 0.45, still, False),
+                                      (-2.0, 1.0, still, False),
+                                      (-0.8, None, still, True),
+                                      (-0.8, None, reverse, False)):
         v = dict(values) if share is None else {
             **values, 'min_time_handover_momentum_ratio': share}
         law = MinTimeController.from_mapping(ROBOT, v)
         law.reset(q)
+        law.step(0.0, q, (0.0, rate, 0.0), preset, wheels)
+        assert (law.by_mpc, law.handed_over) == (over, False), (rate, share, wheels)
+        law = MinTimeController.from_mapping(ROBOT, {**v, 'min_time_tumble_mpc': False})
+        law.reset(q)
         step = law.step(0.0, q, (0.0, rate, 0.0), preset, wheels)
-        assert law.handed_over == (steer == math.pi / 4), (rate, share, wheels)
+        assert (law.by_mpc, law.handed_over) == (False, over), (rate, share, wheels)
+        steer = math.pi / 4 if over else splay
         assert np.allclose(np.abs(step.steering_rad), steer, atol=0.05), (rate, share, step)
 
 
