@@ -9,7 +9,10 @@ attitude and rate, the wheel contact spread and the level-and-still time (max an
 <= 0.5 deg and body rate <= 0.1 rad/s from then until touchdown) beside T* (independent
 steering, same delay) from tools/min_time_floor.py (its cache, results/min_time_floor,
 filled by ``python tools/min_time_floor.py --all``; solved when missing), and the ratio.
-Then the law's compute time per sample (p50/p99) beside the PD's, measured in the same run.
+Then the law's compute time per sample (p50/p99) beside the PD's, measured in the same run:
+on the core, and in the attitude_controller node at 200 and 500 Hz, min-time both as its
+feedback law (a release from rest) and as its MPC (a release turning about the vertical:
+tumble_mpc.py, the heavier of the two).
 
     eval "$(./agro env)"; . install/local_setup.bash
     python bench/bench_min_time.py [--no-floor] [--delay-s 0.04]
@@ -142,13 +145,15 @@ def paper_scenario(name: str, from_driving: bool):
 
 
 def node_step_times(law: str, rate_hz: float, samples: int = 2000,
-                    cpu: bool = False) -> np.ndarray:
+                    cpu: bool = False, yaw_rate_rad_s: float = 0.0) -> np.ndarray:
     """Time [s] the attitude_controller node computes its answer to one IMU sample with ``law``.
 
     The answer is the law, the allocation, filling and publishing the three messages (its
     _answer_freefall), for a tilt of 23 deg levelling out over 0.35 s sampled at
     ``rate_hz``, repeated. ``cpu``: the thread's CPU time instead of the wall time, i.e.
-    without the time other processes held the core (preemption).
+    without the time other processes held the core (preemption). Each flight's first
+    sample reads still (min-time's feedback law flies it) or, with ``yaw_rate_rad_s`` above
+    0.3, turning about the vertical (a tumbling release: its MPC flies it).
     """
     clock = time.thread_time if cpu else time.perf_counter
     import rclpy
@@ -174,14 +179,21 @@ def node_step_times(law: str, rate_hz: float, samples: int = 2000,
             q = quat_from_euler(math.radians(16 * frac), math.radians(-23 * frac), 0.0)
             msg.orientation.x, msg.orientation.y, msg.orientation.z, msg.orientation.w = (
                 float(v) for v in q)
-            msg.angular_velocity.x = -math.radians(16) / 0.35
-            msg.angular_velocity.y = math.radians(23) / 0.35
+            entry = k % int(0.35 * rate_hz) == 0
+            still = entry and yaw_rate_rad_s <= 0.3
+            msg.angular_velocity.x = 0.0 if still else -math.radians(16) / 0.35
+            msg.angular_velocity.y = 0.0 if still else math.radians(23) / 0.35
+            msg.angular_velocity.z = yaw_rate_rad_s
             msg.header.stamp = time_from_ns(int(1e9 + k * period * 1e9))
             if k % int(0.35 * rate_hz) == 0:
                 node._need_reset = True
             t0 = clock()
             node._answer_freefall(msg)
             out[k] = clock() - t0
+        by_mpc = bool(getattr(node.control, 'by_mpc', False))
+        if law == 'min-time' and by_mpc != (yaw_rate_rad_s > 0.3):
+            raise RuntimeError(f'min-time flew {"" if by_mpc else "not "}by the MPC at yaw '
+                               f'rate {yaw_rate_rad_s} rad/s')
         node.destroy_node()
         return out
     finally:
@@ -271,14 +283,21 @@ def print_node_times() -> None:
     b50, b99 = np.percentile(base, 50), np.percentile(base, 99)
     print(f'  baseline: fixed pure-Python work, wall p50 {b50:6.1f} p99 {b99:7.1f} '
           f'(p99 / p50 {b99 / b50:5.1f}: the preemption the run saw)')
+    print('  min-time: its feedback law (a release without yaw rate), and its MPC (the same '
+          'with 1 rad/s of yaw: a tumbling release)')
     for rate in (200.0, 500.0):
         for clock in ('wall', 'cpu'):
-            t = {law: node_step_times(law, rate, cpu=clock == 'cpu') * 1e6
-                 for law in ('pd', 'min-time')}
-            ratio = np.percentile(t['min-time'], 99) / np.percentile(t['pd'], 99)
+            cpu = clock == 'cpu'
+            t = {'pd': node_step_times('pd', rate, cpu=cpu),
+                 'min-time': node_step_times('min-time', rate, cpu=cpu),
+                 'min-time MPC': node_step_times('min-time', rate, cpu=cpu, yaw_rate_rad_s=1.0)}
+            t = {law: a * 1e6 for law, a in t.items()}
+            p99 = {law: np.percentile(a, 99) for law, a in t.items()}
             print(f'  {rate:5.0f} Hz {clock:<4}  ' + '   '.join(
-                f'{law} p50 {np.percentile(a, 50):6.1f} p99 {np.percentile(a, 99):7.1f}'
-                for law, a in t.items()) + f'   min-time / pd p99 {ratio:4.2f}', flush=True)
+                f'{law} p50 {np.percentile(a, 50):6.1f} p99 {p99[law]:7.1f}'
+                for law, a in t.items()) + "   p99 / pd's: " + ', '.join(
+                f'{p99[law] / p99["pd"]:4.2f}' for law in ('min-time', 'min-time MPC')),
+                flush=True)
 
 
 if __name__ == '__main__':

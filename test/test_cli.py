@@ -38,9 +38,9 @@ def test_no_argument_run_compares_and_writes_a_results_folder(tmp_path):
     assert r.returncode == 0, r.stderr[-3000:]
     assert 'Traceback' not in r.stderr
     lines = r.stdout.splitlines()
-    # the comparison table: a header with both columns (controller off, the paper's pd; the
-    # min-time law is left to --compare to keep this run quick), figures in both
-    assert any(line.split() == ['off', 'pd'] for line in lines), r.stdout
+    # the comparison table: a header with both columns (controller off, the default law
+    # min-time; the paper's pd is left to --compare to keep this run quick), figures in both
+    assert any(line.split() == ['off', 'min-time'] for line in lines), r.stdout
     roll = [line for line in lines if line.startswith('roll at touchdown')]
     assert len(roll) == 1 and len(re.findall(r'-?\d+\.\d+', roll[0])) == 2, roll
     assert 'ledge' in lines[0], lines[0]
@@ -49,8 +49,8 @@ def test_no_argument_run_compares_and_writes_a_results_folder(tmp_path):
     folder = found[0]
     assert os.path.isabs(folder) and os.path.isdir(folder)
     assert os.path.dirname(folder) == str(results)
-    assert sorted(os.listdir(os.path.join(folder, 'bag'))) == ['off', 'pd']
-    for label in ('off', 'pd'):
+    assert sorted(os.listdir(os.path.join(folder, 'bag'))) == ['min_time', 'off']
+    for label in ('off', 'min_time'):
         bag = os.path.join(folder, 'bag', label)
         assert os.path.isfile(os.path.join(bag, 'metadata.yaml')), bag
         mcaps = glob.glob(os.path.join(bag, '*.mcap'))

@@ -62,14 +62,14 @@ def test_a_release_from_a_still_hold_is_caught_in_10_ms_but_not_after_an_arm_swi
     """
     from agro_bringup.param_files import node_values
     mode = node_values('mode_manager')
-    drop = throw(scenario='drop').figures
+    drop = throw(scenario='drop', law='pd').figures
     assert drop['detection_delay_s'] == pytest.approx(mode['freefall_still_debounce_s'],
                                                       abs=1e-6), drop
     assert drop['mode_sequence'][:3] == ['GROUND', 'FREEFALL', 'LANDING'], drop
     thrown = throw(scenario='throw').figures
     assert thrown['detection_delay_s'] == pytest.approx(mode['freefall_debounce_s'],
                                                         abs=1e-6), thrown
-    old = throw(scenario='drop', mode={'freefall_still_time_s': 0.0}).figures
+    old = throw(scenario='drop', law='pd', mode={'freefall_still_time_s': 0.0}).figures
     assert old['detection_delay_s'] == pytest.approx(mode['freefall_debounce_s'], abs=1e-6)
     # what the 30 ms buy with pd: the drop lands more level
     level = max(abs(drop['roll_deg_at_touchdown']), abs(drop['pitch_deg_at_touchdown']))

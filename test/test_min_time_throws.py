@@ -53,7 +53,7 @@ def test_min_time_lands_level_and_still_on_four_wheels(throw, scenario, from_dri
 
 def test_pd_is_still_turning_at_touchdown(throw):
     """The baseline the law is for: the paper's PD lands at ~0.8 rad/s (issue 13)."""
-    f = throw(scenario='drop', mode=FORTY_MS).figures
+    f = throw(scenario='drop', law='pd', mode=FORTY_MS).figures
     assert f['rate_rad_s_at_touchdown'] > 0.5, f
 
 
@@ -71,4 +71,4 @@ def test_the_level_and_still_figure_is_the_same_time(throw):
     since_true_release = (f['release_time_s'] + f['level_still_time_s']
                           - r.series.touchdown['release_time_s'])
     assert since_true_release == pytest.approx(level_and_still_s(r), abs=1e-9)
-    assert throw(scenario='drop', mode=FORTY_MS).figures['level_still_time_s'] is None
+    assert throw(scenario='drop', law='pd', mode=FORTY_MS).figures['level_still_time_s'] is None

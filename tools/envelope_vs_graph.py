@@ -52,8 +52,8 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
     ap.add_argument('--cells', type=int, default=20)
     ap.add_argument('--seed', type=int, default=1)
-    ap.add_argument('--law', choices=('pd', 'min-time'), default='pd',
-                    help='the attitude law of both (default pd)')
+    ap.add_argument('--law', choices=('pd', 'min-time'), default='min-time',
+                    help="the attitude law of both (default min-time, the controller's)")
     args = ap.parse_args()
     s = default_setting()
     cfg = LoopConfig(robot=RobotParams.from_mapping(s.robot),

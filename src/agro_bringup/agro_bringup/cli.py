@@ -144,9 +144,9 @@ RUNS = {'off': ('off', False, 'pd'), 'pd': ('pd', True, 'pd'),
         'min_time': ('min-time', True, 'min-time')}
 """The runs of ``--compare``: key (``--json``, bag folder) -> (label, controller, law)."""
 
-DEFAULT_RUNS = ('off', 'pd')
-"""The runs of the no-argument ``agro throw``: min-time is left to ``--compare`` so that
-the first run stays quick (docs/notes/viz-cli.md has the measured wall times)."""
+DEFAULT_RUNS = ('off', 'min_time')
+"""The runs of the no-argument ``agro throw``: the controller's default law against no
+control; the paper's pd is left to ``--compare`` so that the first run stays quick."""
 
 
 def throw_parser() -> argparse.ArgumentParser:
@@ -168,8 +168,8 @@ def throw_parser() -> argparse.ArgumentParser:
             p.add_argument(o.flag, dest=o.name, type=_finite, metavar=o.metavar, help=text)
     p.add_argument('--controller', choices=('on', 'off'), default='on',
                    help='attitude controller on or off (default on)')
-    p.add_argument('--law', choices=('pd', 'min-time'), default='pd',
-                   help="attitude law: the paper's pd or min-time (default pd)")
+    p.add_argument('--law', choices=('pd', 'min-time'), default='min-time',
+                   help="attitude law: min-time or the paper's pd (default min-time)")
     p.add_argument('--compare', action='store_true',
                    help='run controller off, pd and min-time from the same start, side by '
                    'side (the no-argument run compares off and pd only, to stay quick)')
@@ -274,7 +274,7 @@ def cmd_throw(argv: Sequence[str]) -> int:
             print(f'controller {RUNS[key][0]}: {r.sim_time_s:.2f} s simulated in '
                   f'{r.wall_time_s:.1f} s wall')
         if default_run:
-            print('(./agro throw --compare adds the min-time law)')
+            print("(./agro throw --compare adds the paper's pd law)")
     where = sys.stderr if args.json else sys.stdout   # --json: stdout is one JSON document
     if folder:
         print(f'results: {folder}', file=where)

@@ -35,7 +35,7 @@ class ThrowOptions:
     scenario: str = 'ledge'
     overrides: tuple[tuple[str, Any], ...] = ()
     controller: bool = True
-    law: str = 'pd'                      # the attitude controller's law: pd or min-time
+    law: str = 'min-time'                # the attitude controller's law: min-time or pd
     imu_noise: bool = True
     seed: int = 0
     after_touchdown_s: float = 1.5       # keep simulating this long after the first contact
@@ -44,7 +44,7 @@ class ThrowOptions:
 
     @classmethod
     def of(cls, scenario: str = 'ledge', *, controller: bool = True, imu_noise: bool = True,
-           seed: int = 0, law: str = 'pd', mode: Optional[dict[str, Any]] = None,
+           seed: int = 0, law: str = 'min-time', mode: Optional[dict[str, Any]] = None,
            **overrides: Any) -> 'ThrowOptions':
         """Options with the overrides as keywords: ``of('drop', from_driving=True)``."""
         return cls(scenario=scenario, overrides=tuple(sorted(overrides.items())),

@@ -75,8 +75,9 @@ PARAMS = {
                                 'isotropic configuration; 0 and pi/2 are singular)', 'rad',
                                 0.05, math.pi / 2 - 0.05),
     'enabled': Param(True, 'false: zero wheel torque in FREEFALL (controller-off runs)'),
-    'law': Param('pd', "attitude law in FREEFALL: 'pd' (the paper's PD at alpha = "
-                 "freefall_alpha_rad) or 'min-time' (steers each wheel, min_time_law.py)",
+    'law': Param('min-time', "attitude law in FREEFALL: 'min-time' (steers each wheel, "
+                 "min_time_law.py and tumble_mpc.py) or 'pd' (the paper's PD at alpha = "
+                 "freefall_alpha_rad, the baseline)",
                  choices=('pd', 'min-time')),
     'min_time_flip_speed_rad_s': Param(40.0, 'min-time: an axle is swung across the steering '
                                        'range only while its wheel turns slower than this '
