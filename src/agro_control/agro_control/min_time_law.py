@@ -48,10 +48,16 @@ the full (untapered) limit at the end. The law does the same by feedback, each s
    the rotors' ``J_spin (n_i . w + w_i) n_i``, so rotors the ground drive spun up during the
    detection delay, which hold the base's momentum in reverse, do not count) above
    ``handover_momentum_ratio`` of what the four rotors hold at no-load speed is beyond
-   what this law's plan (more rate towards level, then brake) can absorb; that flight is
-   flown by the ``pd`` law (given as ``fallback``; from_mapping builds it from the same
-   parameters), whose damping takes the rate out from the start. Turning away from level
-   the law does better than pd and keeps the flight.
+   what this law's plan (more rate towards level, then brake) can absorb; so is a release
+   that enters turning about the vertical faster than ``still_entry_rate_rad_s`` (the yaw
+   turns the tilt axis under the rotors' momentum). Those flights are flown by the
+   model-predictive controller (``mpc``, :mod:`agro_control.tumble_mpc`), which plans the
+   steering as well as the torques and so uses the steering to move momentum between the
+   rotors and the base, as the minimum-time solutions do (:func:`flown_by_mpc`); until its
+   QP fails or the base tilts ``mpc_guard_rad`` beyond its tilt at entry, then this law
+   flies the rest. Without an MPC the hand-over releases go to the ``pd`` law
+   (``fallback``). Turning away from level without a yaw rate this law does better than
+   either (its long spin-up) and keeps the flight.
 
 It knows neither the height nor the time to touchdown. The step interface is
 :class:`agro_control.attitude_law.FreefallController`'s, so the attitude controller takes
@@ -102,6 +108,8 @@ class MinTimeGains:
     yaw_margin_gain_s: float = 3.0     # the braking parabola plans on brake_margin / (1 +
     #                                    this times the yaw rate at entry)
     entry_splay: bool = True           # splay no more than the pairs are splayed at entry
+    mpc_guard_rad: float = 0.26        # an MPC flight tilting this much beyond its entry
+    #                                    tilt goes to this law (a plan gone wrong)
     handover_momentum_ratio: float = 0.2  # the flight goes to the MPC (without one: the pd
     #                                    law) when the robot's horizontal momentum at entry
     #                                    exceeds this fraction of the rotors' (4 J_spin w0)
@@ -285,6 +293,7 @@ class MinTimeController:
         self.handed_over: Optional[bool] = None   # this flight flown by the fallback
         self.mpc = mpc
         self.by_mpc: Optional[bool] = None        # this flight flown by the MPC (until it fails)
+        self._entry_tilt_rad = 0.0
         self._inertia_cache: tuple[Optional[tuple], np.ndarray] = (None, np.eye(3))
         self._zero = np.zeros(4)
 
@@ -444,6 +453,9 @@ class MinTimeController:
             self.by_mpc = self.mpc is not None and flown_by_mpc(
                 w, beyond, g.still_entry_rate_rad_s)
             self.handed_over = self.mpc is None and self.fallback is not None and beyond
+            self._entry_tilt_rad = math.hypot(e[0], e[1])
+        if self.by_mpc and math.hypot(e[0], e[1]) > self._entry_tilt_rad + g.mpc_guard_rad:
+            self.by_mpc = False             # tilting away from level: the plan went wrong
         if self.by_mpc:
             st = self._mpc_step(time_s, quat_xyzw, e, w, steering_measured_rad,
                                 wheel_speed_rad_s)

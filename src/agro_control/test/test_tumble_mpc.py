@@ -102,3 +102,18 @@ def test_the_min_time_law_flies_a_yawing_release_by_the_mpc_and_takes_over_on_fa
     off.reset(q)
     off.step(0.0, q, (0.0, 0.0, 1.2), PRESET, np.zeros(4))
     assert off.by_mpc is False
+
+
+def test_an_mpc_flight_tilting_away_from_its_entry_goes_to_the_feedback_law():
+    """A plan gone wrong (more than mpc_guard_rad beyond the entry tilt) is not followed."""
+    law = _controller()
+    q = quat(10.0, 0.0)
+    law.reset(q)
+    law.step(0.0, q, (0.0, 0.0, 1.2), PRESET, np.zeros(4))
+    assert law.by_mpc
+    law.step(0.005, quat(10.0 + math.degrees(law.gains.mpc_guard_rad) - 1.0, 0.0),
+             (0.0, 0.0, 1.2), PRESET, np.zeros(4))
+    assert law.by_mpc
+    law.step(0.010, quat(10.0 + math.degrees(law.gains.mpc_guard_rad) + 1.0, 0.0),
+             (0.0, 0.0, 1.2), PRESET, np.zeros(4))
+    assert law.by_mpc is False
