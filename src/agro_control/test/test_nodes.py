@@ -154,16 +154,19 @@ def test_every_sample_answered_once_through_a_whole_flight(graph, mode_defaults)
         assert (cmd.mode == WheelCommand.MODE_TORQUE) == (key >= entry_ns) or key < entry_ns
         if key >= entry_ns:
             assert cmd.mode == WheelCommand.MODE_TORQUE and any(cmd.setpoint), key
-    # ... which levels the 11.5 deg roll: negative roll torque, alpha = 45 deg steering
+    # ... which levels the 11.5 deg roll: negative roll torque, the default law (min-time)
+    # swinging the axles from the 45 deg preset towards the roll axis (the pd law would
+    # hold alpha = 45 deg)
     first = graph.answers(entry_ns, graph.steering)[0]
-    assert list(first.angle) == pytest.approx([math.pi / 4, -math.pi / 4] * 2)
+    assert all(abs(a) > math.pi / 4 + 0.1 for a in first.angle), list(first.angle)
     assert graph.states and graph.states[0].commanded_torque.x < 0
     # landing: wheels braked, the freefall steering held
+    held = list(graph.answers(air[-1], graph.steering)[0].angle)
     for key in [impact] + after:
         cmd = graph.answers(key, graph.wheels)[0]
         assert cmd.mode == WheelCommand.MODE_VELOCITY and list(cmd.setpoint) == [0.0] * 4
         steer = graph.answers(key, graph.steering)[0]
-        assert list(steer.angle) == pytest.approx([math.pi / 4, -math.pi / 4] * 2)
+        assert list(steer.angle) == pytest.approx(held)
 
 
 def test_only_the_controller_writes_the_actuators_with_the_mode_session(graph):
