@@ -468,7 +468,7 @@ TUMBLE_AXES = ('roll', 'pitch', 'yaw')
 
 def tumble_chunks(cases: Sequence[tuple[str, bool]], axes: Sequence[str],
                   rates_deg_s: Sequence[float], *, laws: Sequence[str] = ('pd', 'min-time'),
-                  chunk_size: int = 16) -> list[Chunk]:
+                  chunk_size: int = 16, seed: int = 0) -> list[Chunk]:
     """Return the ``tumble`` cells: every case with each rate about each axis, for every law.
 
     One axis at a time; the scenario's rates about the other axes stay as they are (0,
@@ -478,7 +478,7 @@ def tumble_chunks(cases: Sequence[tuple[str, bool]], axes: Sequence[str],
               f'{axis}_rate_deg_s': float(r), 'tumble_axis': axis,
               'tumble_rate_deg_s': float(r)}
              for sc, fd in cases for axis in axes for r in rates_deg_s]
-    return [Chunk('tumble', law, group, seed=k) for law in laws
+    return [Chunk('tumble', law, group, seed=seed * 100003 + k) for law in laws
             for k, group in enumerate(_chunked(cells, chunk_size))]
 
 
@@ -868,6 +868,10 @@ def parser() -> argparse.ArgumentParser:
     m.add_argument('--detection', type=float, metavar='S', help='detection delay of every '
                    'fall (freefall_debounce_s, the still hold off) fixed at this instead of '
                    'drawn in 30-50 ms')
+    for axis in TUMBLE_AXES:
+        m.add_argument(f'--{axis}-rate', type=float, metavar='DEG_S', dest=f'{axis}_rate_deg_s',
+                       help=f'initial {axis} rate of every throw (a tumbling release; '
+                       "default the scenario's)")
     common(m)
     u = sub.add_parser('tumble', help="initial rates about each axis on the paper's cases "
                        'and the throw')
@@ -969,7 +973,8 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
                 raise EnvelopeError(f"--axes '{args.axes}': choose from "
                                     f"{', '.join(TUMBLE_AXES)}")
             chunks = tumble_chunks(parse_cases(args.cases), axes,
-                                   parse_range(args.rates, 'rates', -720.0, 720.0), laws=laws)
+                                   parse_range(args.rates, 'rates', -720.0, 720.0), laws=laws,
+                                   seed=args.seed)
             if args.detection is not None:
                 chunks = [dataclasses.replace(c, mode_overrides=fixed_detection(args.detection))
                           for c in chunks]
@@ -981,9 +986,16 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
             if not 1 <= args.samples <= 100000:
                 raise EnvelopeError('--samples must be 1..100000')
             cases = PAPER_FOUR if args.paper else ((args.scenario, args.from_driving),)
+            rates = {f'{a}_rate_deg_s': getattr(args, f'{a}_rate_deg_s') for a in TUMBLE_AXES
+                     if getattr(args, f'{a}_rate_deg_s') is not None}
+            for sc, fd in cases:
+                try:
+                    scenario_of({'scenario': sc, 'from_driving': fd, **rates})
+                except ValueError as exc:
+                    raise EnvelopeError(str(exc)) from None
             chunks = [ch for sc, fd in cases for ch in monte_carlo_chunks(
-                {'scenario': sc, **({'from_driving': True} if fd else {})}, args.samples,
-                seed=args.seed, laws=laws, debounce_s=args.detection)]
+                {'scenario': sc, **({'from_driving': True} if fd else {}), **rates},
+                args.samples, seed=args.seed, laws=laws, debounce_s=args.detection)]
         cache = args.cache or None
         if cache:
             os.makedirs(cache, exist_ok=True)

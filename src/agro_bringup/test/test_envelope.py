@@ -98,7 +98,8 @@ def test_cli_refuses_bad_input(capsys):
                         (['tumble', '--axes', 'spin'], 'choose from roll, pitch, yaw'),
                         (['tumble', '--cases', 'drive-off'], 'starts on the ground'),
                         (['tumble', '--cases', 'drop:flying'], 'SCENARIO:driving'),
-                        (['monte-carlo', '--detection', '-1'], '--detection')):
+                        (['monte-carlo', '--detection', '-1'], '--detection'),
+                        (['monte-carlo', '--yaw-rate', '9999'], 'yaw_rate_deg_s 9999')):
         assert env.main(argv) == 2, argv
         err = capsys.readouterr().err
         assert words in err and err.count('\n') == 1 and 'Traceback' not in err, err
@@ -238,3 +239,21 @@ def test_tumble_with_the_detection_fixed(capsys):
         delays[bool(extra)] = cell['detection_delay_s']
     assert delays[True] == pytest.approx(0.04, abs=1e-6)
     assert delays[False] == pytest.approx(0.01, abs=1e-6)
+
+
+def test_monte_carlo_of_a_tumbling_release(capsys):
+    """``--yaw-rate`` etc.: every draw starts with that rate (the MPC's flights)."""
+    assert env.main(['monte-carlo', '--scenario', 'drop', '--yaw-rate', '-90', '--samples',
+                     '2', '--laws', 'pd', '--detection', '0.04', '--cache', '', '--workers',
+                     '1', '--json']) == 0
+    doc = json.loads(capsys.readouterr().out)
+    assert [c['yaw_rate_deg_s'] for c in doc['cells']] == [-90.0, -90.0]
+    still = env.monte_carlo_chunks({'scenario': 'drop'}, 1)[0].cells[0]
+    assert 'yaw_rate_deg_s' not in still
+
+
+def test_the_tumble_sweep_takes_the_noise_seed():
+    a = env.tumble_chunks([('drop', False)], ['roll'], [45.0])
+    b = env.tumble_chunks([('drop', False)], ['roll'], [45.0], seed=1)
+    assert [c.cells for c in a] == [c.cells for c in b]
+    assert [c.seed for c in a] == [0, 0] and all(c.seed != 0 for c in b)

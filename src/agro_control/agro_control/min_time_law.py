@@ -108,7 +108,7 @@ class MinTimeGains:
     yaw_margin_gain_s: float = 3.0     # the braking parabola plans on brake_margin / (1 +
     #                                    this times the yaw rate at entry)
     entry_splay: bool = True           # splay no more than the pairs are splayed at entry
-    mpc_guard_rad: float = 0.26        # an MPC flight tilting this much beyond its entry
+    mpc_guard_rad: float = 0.14        # an MPC flight tilting this much beyond its entry
     #                                    tilt goes to this law (a plan gone wrong)
     handover_momentum_ratio: float = 0.2  # the flight goes to the MPC (without one: the pd
     #                                    law) when the robot's horizontal momentum at entry
