@@ -12,7 +12,7 @@ import sys
 
 import numpy as np
 
-from agro_control.min_time_law import flight_inertia
+from agro_control.kinematics import flight_inertia
 from agro_bringup.param_files import robot_params
 from agro_sim.scenarios import get_scenario
 

@@ -52,6 +52,26 @@ def axle_directions(steering_rad: Sequence[float]) -> np.ndarray:
     return np.stack([-np.sin(delta), np.cos(delta), np.zeros(4)], axis=1)
 
 
+def flight_inertia(params: RobotParams, steering_rad: Sequence[float]) -> np.ndarray:
+    """Return the inertia the wheel torques act against in flight, steering held [kg m^2].
+
+    ``J_sys(delta) - J_spin sum n_i n_i^T`` (the simulator's rate matrix; base plus modules
+    about the system centre of mass).
+    """
+    axle = axle_directions(steering_rad)
+    r_w = params.steering_positions_m + (params.axle_side * params.steering_offset_m)[:, None] \
+        * axle
+    r_c = params.wheel_module_mass_kg / params.total_mass_kg * r_w.sum(axis=0)
+    rho = r_w - r_c
+    eye = np.eye(3)
+    nn = axle.T @ axle
+    return (np.diag(params.base_inertia_kg_m2)
+            + params.base_mass_kg * (r_c @ r_c * eye - np.outer(r_c, r_c))
+            + params.wheel_module_mass_kg * (np.einsum('wi,wi->', rho, rho) * eye
+                                             - rho.T @ rho)
+            + params.wheel_diametral_inertia_kg_m2 * (4.0 * eye - nn))
+
+
 def base_torque(wheel_torque_nm: Sequence[float], steering_rad: Sequence[float]) -> np.ndarray:
     """Reaction torque (tau_x, tau_y) on the base [N m] from four wheel torques [N m]."""
     return reaction_matrix(steering_rad) @ as_array(wheel_torque_nm)

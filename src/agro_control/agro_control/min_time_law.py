@@ -74,8 +74,10 @@ import numpy as np
 from agro_control.allocation import (AllocationResult, TorqueAllocator, solve_box_qp,
                                      wheel_torque_bounds, wheel_torque_limits)
 from agro_control.attitude_law import AttitudeOutput, FreefallController, FreefallStep
-from agro_control.kinematics import axle_directions, base_torque
+from agro_control.kinematics import (alpha_beta_from_steering, axle_directions, base_torque,
+                                     flight_inertia)
 from agro_control.robot_model import RobotParams
+from agro_control.rotations import world_up_in_base
 from agro_control.tumble_mpc import TumbleMpc
 
 
@@ -127,34 +129,12 @@ SWAP_MARGIN_RAD = 0.1
 """The pairs' splay changes sides only when that is nearer by this much (sum of the four)."""
 
 
-def flight_inertia(params: RobotParams, steering_rad: Sequence[float]) -> np.ndarray:
-    """Return the inertia the wheel torques act against in flight, steering held [kg m^2].
-
-    ``J_sys(delta) - J_spin sum n_i n_i^T`` (the simulator's rate matrix; base plus modules
-    about the system centre of mass).
-    """
-    axle = axle_directions(steering_rad)
-    r_w = params.steering_positions_m + (params.axle_side * params.steering_offset_m)[:, None] \
-        * axle
-    r_c = params.wheel_module_mass_kg / params.total_mass_kg * r_w.sum(axis=0)
-    rho = r_w - r_c
-    eye = np.eye(3)
-    nn = axle.T @ axle
-    return (np.diag(params.base_inertia_kg_m2)
-            + params.base_mass_kg * (r_c @ r_c * eye - np.outer(r_c, r_c))
-            + params.wheel_module_mass_kg * (np.einsum('wi,wi->', rho, rho) * eye
-                                             - rho.T @ rho)
-            + params.wheel_diametral_inertia_kg_m2 * (4.0 * eye - nn))
-
-
 def tilt_error(quat_xyzw: Sequence[float]) -> np.ndarray:
     """Rotation vector (base frame) [rad] that takes the base to level by the shortest way.
 
     About the horizontal axis ``z_b x up_b``, by the tilt angle.
     """
-    x, y, z, w = (float(v) for v in quat_xyzw)
-    # world up in the base frame: third row of the rotation matrix
-    ux, uy, uz = 2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)
+    ux, uy, uz = world_up_in_base(quat_xyzw)
     s = math.hypot(ux, uy)
     if s < 1e-12:
         return np.zeros(3)
@@ -373,17 +353,15 @@ class MinTimeController:
         """Return the pairs' splay [rad] for a flight entered at this steering.
 
         ``splay_rad``, but with ``entry_splay`` no more than the pairs are already splayed
-        (half the angle between the FR/RL and the FL/RR pair): axles that enter parallel
-        (from driving) stay parallel, as in the minimum-time solutions, instead of spending
-        servo travel on the splay.
+        (the paper's alpha: half the angle between the FR/RL and the FL/RR pair): axles that
+        enter parallel (from driving) stay parallel, as in the minimum-time solutions,
+        instead of spending servo travel on the splay.
         """
         g = self.gains
         if not g.entry_splay:
             return g.splay_rad
-        d = self._off_steering if steering_measured_rad is None else \
-            np.asarray(steering_measured_rad, dtype=float)
-        apart = 0.25 * float((d[0] + d[2]) - (d[1] + d[3]))
-        return min(abs(apart), g.splay_rad)
+        d = self._off_steering if steering_measured_rad is None else steering_measured_rad
+        return min(abs(alpha_beta_from_steering(d)[0]), g.splay_rad)
 
     def _beyond_budget(self, rate_rad_s: np.ndarray, steering_rad: np.ndarray,
                        wheel_speed_rad_s: Sequence[float]) -> bool:

@@ -82,6 +82,15 @@ def euler_from_quat(q: np.ndarray) -> np.ndarray:
     return np.stack([roll, pitch, yaw], axis=-1)
 
 
+def world_up_in_base(quat_xyzw) -> Vec3:
+    """Return the world's up (ENU z) in the base frame of orientation ``quat_xyzw``.
+
+    The third row of the rotation matrix: (0, 0, 1) when level.
+    """
+    x, y, z, w = (float(v) for v in quat_xyzw)
+    return (2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y))
+
+
 def rotate(q: np.ndarray, v: np.ndarray) -> np.ndarray:
     """Rotate vectors v (..., 3) from body to world by q (..., 4)."""
     return np.einsum('...ij,...j->...i', quat_to_matrix(q), v)

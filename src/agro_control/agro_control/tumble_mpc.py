@@ -39,7 +39,9 @@ import casadi
 import numba
 import numpy as np
 
+from agro_control.kinematics import alpha_beta_from_steering, axle_directions, flight_inertia
 from agro_control.robot_model import RobotParams
+from agro_control.rotations import world_up_in_base
 
 
 def _jit(fn):
@@ -141,8 +143,8 @@ def _expm(v):
 
 
 @_jit
-def _build_qp(h0, up0, p0, d0, u_plan, inv_inertia, t_map, taper_row, steer_row, n_rows,
-              dt, j_spin, tau_max, w_no_load, d_min, d_max, weights, h_out, g_out, a_out,
+def _build_qp(h0, up0, p0, d0, u_plan, inv_inertia, t_map, taper_row, steer_row, dt,
+              j_spin, tau_max, w_no_load, d_min, d_max, weights, h_out, g_out, a_out,
               lba_out, uba_out):
     """Roll the plan out, linearise about it, condense: the QP in the plan's change.
 
@@ -184,9 +186,6 @@ def _build_qp(h0, up0, p0, d0, u_plan, inv_inertia, t_map, taper_row, steer_row,
     cm = np.zeros((rows, nv))
     r0 = np.zeros(rows)
     wv = np.zeros(rows)
-    for r in range(n_rows):
-        for c in range(nv):
-            a_out[r, c] = 0.0
     for k in range(n_steps + 1):
         wx = np.zeros((3, 11))
         wx[:, :3] = _mm(inv_inertia, _skew(hk[k]))
@@ -241,7 +240,10 @@ def _build_qp(h0, up0, p0, d0, u_plan, inv_inertia, t_map, taper_row, steer_row,
 # ----------------------------------------------------------------- the controller
 
 PAIRS = np.array([0, 1, 0, 1])
-"""Wheel -> axle pair (FR, FL, RL, RR): FR with RL, FL with RR."""
+"""Wheel -> axle pair (FR, FL, RL, RR): FR with RL, FL with RR (the paper's alpha pairs)."""
+
+PARALLEL_RAD = 0.05
+"""Pairs splayed by less than this (the paper's alpha) count as parallel (first plan)."""
 
 
 class TumbleMpc:
@@ -279,7 +281,6 @@ class TumbleMpc:
             if k in ends:
                 self._steer_row[k], rows = rows, rows + 4
         nv = 4 * nb
-        self._n_rows = rows
         reg = np.tile([s.torque_weight_1_nm2] * 4 + [s.steer_rate_weight_s2_rad2] * 4, n)
         self._input_g = 2.0 * (t_map.T * reg)
         self._input_h = self._input_g @ t_map
@@ -328,7 +329,6 @@ class TumbleMpc:
         self.reset()
 
     def _inertias(self, steering_rad: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        from agro_control.min_time_law import flight_inertia
         key = tuple(np.round(steering_rad, 2))
         if self._inertia[0] != key:
             inertia = flight_inertia(self.params, steering_rad)
@@ -342,8 +342,8 @@ class TumbleMpc:
             v = np.zeros(self._t_map.shape[1])
             # with the two pairs parallel (from driving) the linearisation has no gradient
             # along their splay (a saddle): the first plan splays them
-            d = steering_rad
-            if abs((d[0] + d[2]) - (d[1] + d[3])) < 0.2 and len(s.blocks) >= 2:
+            if abs(alpha_beta_from_steering(steering_rad)[0]) < PARALLEL_RAD and \
+                    len(s.blocks) >= 2:
                 v[[2, 6]] = s.seed_splay_rad_s
                 v[[3, 7]] = -s.seed_splay_rad_s
             return np.clip(v, -self._box, self._box)
@@ -355,23 +355,35 @@ class TumbleMpc:
         shifted = self._plan[lo] * (1.0 - f) + self._plan[hi] * f
         return np.clip(self._t_pinv @ shifted.ravel(), -self._box, self._box)
 
+    def _failed(self) -> None:
+        """Count a sample without a plan and forget the plan (None: the caller flies it)."""
+        self.failures += 1
+        self._plan = None
+
     def solve(self, time_s: float, quat_xyzw: Sequence[float],
               angular_velocity_rad_s: Sequence[float], steering_rad: Sequence[float],
               wheel_speed_rad_s: Sequence[float]) -> Optional[MpcCommand]:
-        """Plan from the measured state at ``time_s`` [s]; the first inputs, None on failure."""
+        """Plan from the measured state at ``time_s`` [s]; the first inputs, None on failure.
+
+        A non-finite input, a QP CasADi refuses or a solution outside its limits is a
+        failure (counted in ``failures``).
+        """
         pr, s = self.params, self.settings
-        x, y, z, qw = (float(v) for v in quat_xyzw)
-        up = np.array([2 * (x * z - qw * y), 2 * (y * z + qw * x), 1 - 2 * (x * x + y * y)])
+        up = np.array(world_up_in_base(quat_xyzw))
         w = np.asarray(angular_velocity_rad_s, dtype=float)
         delta = np.asarray(steering_rad, dtype=float)
+        speed = np.asarray(wheel_speed_rad_s, dtype=float)
+        if not (np.all(np.isfinite(up)) and np.all(np.isfinite(w)) and
+                np.all(np.isfinite(delta)) and np.all(np.isfinite(speed))):
+            return self._failed()
         inertia, inv_inertia = self._inertias(delta)
-        axles = np.stack([-np.sin(delta), np.cos(delta), np.zeros(4)], axis=1)
-        p0 = pr.wheel_spin_inertia_kg_m2 * (axles @ w + np.asarray(wheel_speed_rad_s, float))
+        axles = axle_directions(delta)
+        p0 = pr.wheel_spin_inertia_kg_m2 * (axles @ w + speed)
         h0 = inertia @ w + p0 @ axles
         v = self._nominal(time_s, delta)
         u_plan = (self._t_map @ v).reshape(s.steps, 8)
         _build_qp(h0, up, p0, delta, u_plan, inv_inertia, self._t_map, self._taper_row,
-                  self._steer_row, self._n_rows, s.step_s, pr.wheel_spin_inertia_kg_m2,
+                  self._steer_row, s.step_s, pr.wheel_spin_inertia_kg_m2,
                   pr.motor_torque_limit_nm, pr.motor_no_load_speed_rad_s, pr.steering_min_rad,
                   pr.steering_max_rad, self._weights, self._h_work, self._g, self._a_work,
                   self._lba, self._uba)
@@ -382,15 +394,16 @@ class TumbleMpc:
         self._in['uba'][:] = self._uba
         self._in['lbx'][:] = -self._box - v
         self._in['ubx'][:] = self._box - v
-        self._evaluate()
+        try:
+            self._evaluate()
+        except RuntimeError:            # CasADi refuses an ill-posed QP (bounds crossed)
+            return self._failed()
         dv = self._out[0]
         tol = 1e-6 * (1.0 + float(np.max(self._box)))
         ax = self._a_work @ dv
         if not (np.all(np.isfinite(dv)) and np.all(np.abs(v + dv) <= self._box + tol)
                 and np.all(ax >= self._lba - tol) and np.all(ax <= self._uba + tol)):
-            self.failures += 1
-            self._plan = None
-            return None
+            return self._failed()
         plan = (self._t_map @ (v + dv)).reshape(s.steps, 8)
         self._plan, self._plan_time_s = plan, float(time_s)
         return MpcCommand(plan[0, :4].copy(), plan[0, 4:].copy())

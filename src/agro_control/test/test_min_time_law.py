@@ -9,10 +9,9 @@ import numpy as np
 import pytest
 
 from agro_control.allocation import TorqueAllocator
-from agro_control.kinematics import base_torque
+from agro_control.kinematics import base_torque, flight_inertia
 from agro_control.min_time_law import (MinTimeController, MinTimeGains, axle_angle,
-                                       flight_inertia, held_axle_angle, tilt_error,
-                                       weighted_allocation)
+                                       held_axle_angle, tilt_error, weighted_allocation)
 from agro_bringup.param_files import robot_params
 from agro_control.rotations import quat_from_euler
 

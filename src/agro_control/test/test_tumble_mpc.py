@@ -117,3 +117,19 @@ def test_an_mpc_flight_tilting_away_from_its_entry_goes_to_the_feedback_law():
     law.step(0.010, quat(10.0 + math.degrees(law.gains.mpc_guard_rad) + 1.0, 0.0),
              (0.0, 0.0, 1.2), PRESET, np.zeros(4))
     assert law.by_mpc is False
+
+
+@pytest.mark.parametrize('bad', ['quat', 'rate', 'steering', 'wheel_speed'])
+@pytest.mark.parametrize('value', [math.nan, math.inf])
+def test_a_non_finite_input_is_a_failure_not_an_exception(mpc, bad, value):
+    """NaN or inf anywhere: no plan (None, counted), and the next good sample plans again."""
+    mpc.reset()
+    args = {'quat': list(quat(10.0, -15.0)), 'rate': [0.5, -0.3, 1.2],
+            'steering': list(PRESET), 'wheel_speed': [10.0, -10.0, 10.0, -10.0]}
+    before = mpc.failures
+    broken = {**args, bad: [value] + args[bad][1:]}
+    assert mpc.solve(0.0, broken['quat'], broken['rate'], broken['steering'],
+                     broken['wheel_speed']) is None
+    assert mpc.failures == before + 1
+    cmd = mpc.solve(0.005, args['quat'], args['rate'], args['steering'], args['wheel_speed'])
+    assert cmd is not None and np.all(np.isfinite(cmd.wheel_torque_nm))
