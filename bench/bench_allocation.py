@@ -9,6 +9,7 @@ baseline, and the ratio to the IMU period at 200 and 500 Hz. Prints numbers, ass
 """
 import argparse
 import math
+import sys
 import time
 
 import numpy as np
@@ -62,4 +63,5 @@ def main() -> None:
 
 
 if __name__ == '__main__':
-    main()
+    from results import run_recorded
+    sys.exit(run_recorded('bench_allocation', main))

@@ -12,6 +12,7 @@ GIF to the plot. Prints numbers, asserts nothing.
 """
 import argparse
 import os
+import sys
 import tempfile
 import time
 
@@ -54,4 +55,5 @@ def main() -> None:
 
 
 if __name__ == '__main__':
-    main()
+    from results import run_recorded
+    sys.exit(run_recorded('bench_animate', main))

@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import sys
 import tempfile
 import time
 import tracemalloc
@@ -103,4 +104,5 @@ def main() -> None:
 
 
 if __name__ == '__main__':
-    main()
+    from results import run_recorded
+    sys.exit(run_recorded('bench_bag_read', main))

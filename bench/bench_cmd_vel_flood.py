@@ -197,4 +197,5 @@ def main() -> None:
 
 
 if __name__ == '__main__':
-    main()
+    from results import run_recorded
+    sys.exit(run_recorded('bench_cmd_vel_flood', main, skip_if=('--flood-child',)))

@@ -260,4 +260,5 @@ def main() -> None:
 
 
 if __name__ == '__main__':
-    main()
+    from results import run_recorded
+    sys.exit(run_recorded('bench_control_latency', main, skip_if=('--child',)))

@@ -301,4 +301,5 @@ def print_node_times() -> None:
 
 
 if __name__ == '__main__':
-    sys.exit(main())
+    from results import run_recorded
+    sys.exit(run_recorded('bench_min_time', main))

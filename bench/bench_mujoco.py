@@ -174,4 +174,5 @@ def main(argv: Optional[Sequence[str]] = None) -> None:
 
 
 if __name__ == '__main__':
-    main()
+    from results import run_recorded
+    sys.exit(run_recorded('bench_mujoco', main))

@@ -300,4 +300,5 @@ def main():
 
 
 if __name__ == '__main__':
-    main()
+    from results import run_recorded
+    sys.exit(run_recorded('bench_safety_timings', main))

@@ -35,6 +35,7 @@ import argparse
 import dataclasses
 import math
 import os
+import sys
 import time
 from typing import Callable, Optional, Sequence
 
@@ -364,4 +365,5 @@ def main(argv: Optional[Sequence[str]] = None) -> None:
 
 
 if __name__ == '__main__':
-    main()
+    from results import run_recorded
+    sys.exit(run_recorded('bench_sim', main))

@@ -404,4 +404,5 @@ def main() -> None:
 
 
 if __name__ == '__main__':
-    main()
+    from results import run_recorded
+    sys.exit(run_recorded('bench_sim_node', main))

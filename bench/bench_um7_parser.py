@@ -29,6 +29,7 @@ import argparse
 import math
 import random
 import struct
+import sys
 import time
 from typing import Callable
 
@@ -164,4 +165,5 @@ def main() -> None:
 
 
 if __name__ == '__main__':
-    main()
+    from results import run_recorded
+    sys.exit(run_recorded('bench_um7_parser', main))

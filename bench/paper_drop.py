@@ -20,6 +20,7 @@ import argparse
 import dataclasses
 import json
 import math
+import sys
 from typing import Optional, Sequence
 
 import numpy as np
@@ -138,4 +139,5 @@ def main(argv: Optional[Sequence[str]] = None) -> None:
 
 
 if __name__ == '__main__':
-    main()
+    from results import run_recorded
+    sys.exit(run_recorded('paper_drop', main))

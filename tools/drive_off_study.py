@@ -28,6 +28,8 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import math
+import os
+import sys
 from typing import Callable, Optional
 
 import numpy as np
@@ -200,4 +202,6 @@ def main() -> None:
 
 
 if __name__ == '__main__':
-    main()
+    sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), '..', 'bench'))
+    from results import run_recorded
+    sys.exit(run_recorded('drive_off_study', main))
