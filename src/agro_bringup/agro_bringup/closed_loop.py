@@ -5,14 +5,18 @@ What ``agro envelope`` sweeps and what the tests compare with ``agro throw``.
 Per IMU period, exactly as the lockstep graph runs: the simulator integrates the period
 with the commands that answered the last sample (:class:`agro_sim.simulation.Simulation`,
 N robots at once) and records the IMU truth every physics step; the IMU model reads one
-sample (:class:`agro_sim.imu_model.ImuModel`, noise from one generator for the batch); each
-robot's :class:`agro_control.mode_machine.ModeMachine` takes the sample; robots in FREEFALL
-get wheel torques from :class:`agro_control.batch_control.BatchFreefallController` (the
-attitude controller's law and allocation, vectorised), the others their
-:class:`agro_control.ground_drive.ModeCommander` command (the mode manager's). Joint states
-reach the controllers at the simulator's joint-state rate (the attitude controller takes the
-IMU sample of an instant before the joint states of that instant, so its law sees them from
-the next sample on), the operator's /cmd_vel at 20 Hz.
+sample (:class:`agro_sim.imu_model.ImuModel`, noise from one generator for the batch); one
+:class:`agro_control.batch_mode_machine.BatchModeMachine` takes it for every robot (the
+nodes' :class:`agro_control.mode_machine.ModeMachine` on arrays); robots in FREEFALL get
+wheel torques from :class:`agro_control.batch_control.BatchFreefallController` (law ``pd``:
+the attitude controller's law and allocation, vectorised) or from a
+:class:`agro_control.min_time_law.MinTimeController` each (law ``min-time``: the node's own
+class), the others the mode manager's command (that of
+:class:`agro_control.ground_drive.ModeCommander`, computed on arrays; a robot with an
+operator speed keeps a ``ModeCommander`` of its own). Joint states reach the controllers
+at the simulator's joint-state rate (the attitude controller takes the IMU sample of an
+instant before the joint states of that instant, so its law sees them from the next sample
+on), the operator's /cmd_vel at 20 Hz.
 The figures come from :func:`agro_bringup.metrics.compute_figures` on the same series
 ``agro throw`` records, so the keys and definitions are the same.
 """
