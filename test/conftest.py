@@ -10,6 +10,12 @@ from agro_bringup.throw import ThrowOptions, run_throw
 REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
 
+@pytest.fixture(scope='session', autouse=True)
+def _results_files_elsewhere(tmp_path_factory):
+    """A tool a test runs writes its results file to a temporary folder, not docs/results."""
+    os.environ['AGRO_RESULTS_DIR'] = str(tmp_path_factory.mktemp('results'))
+
+
 @pytest.fixture(scope='session')
 def throw():
     """run_throw with caching: the same options are simulated once per session."""

@@ -14,6 +14,8 @@ on a quiet machine.
 from __future__ import annotations
 
 import argparse
+import os
+import sys
 
 import numpy as np
 
@@ -77,4 +79,6 @@ def main() -> None:
 
 
 if __name__ == '__main__':
-    main()
+    sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), '..', 'bench'))
+    from results import run_recorded
+    sys.exit(run_recorded('envelope_vs_graph', main))
