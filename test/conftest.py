@@ -12,7 +12,7 @@ REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
 @pytest.fixture(scope='session', autouse=True)
 def _results_files_elsewhere(tmp_path_factory):
-    """A tool a test runs writes its results file to a temporary folder, not docs/results."""
+    """Send the results files of tools a test runs to a temporary folder, not docs/results."""
     os.environ['AGRO_RESULTS_DIR'] = str(tmp_path_factory.mktemp('results'))
 
 

@@ -456,7 +456,7 @@ def monte_carlo_chunks(scenario_cell: dict[str, Any], samples: int, *, seed: int
 
 
 def case_label(cell: dict[str, Any]) -> str:
-    """Return the case a cell belongs to, as the README's tables name it.
+    """Return the case a cell belongs to, as the docs' tables name it.
 
     ``drop, preset``, ``ledge, from driving``, ``throw, preset``...
     """

@@ -107,7 +107,7 @@ LAUNCH_ARGUMENTS: dict[str, tuple[LaunchArgument, ...]] = {
     ),
     'robot': (NAMESPACE_ARGUMENT,),
 }
-"""The launch arguments of each launch file: the one table the launch files, the README
+"""The launch arguments of each launch file: the one table the launch files, docs/PARAMETERS.md
 and the tests read."""
 
 
@@ -172,7 +172,7 @@ def make_node(spec: NodeSpec, context: Context, *, use_sim_time: bool,
     if unknown:   # nodes on refuse_undeclared never get here; the others are caught too
         node.destroy_node()
         raise ParamError(f'{spec.name}: unknown parameter {unknown[0]}; see ros2 param list '
-                         'or the README')
+                         'or docs/PARAMETERS.md')
     return node
 
 

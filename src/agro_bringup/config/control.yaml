@@ -1,6 +1,6 @@
 # Attitude controller (agro_control attitude_controller): overrides of its parameter table
 # (agro_control/attitude_controller.py PARAMS: every parameter with its default, unit and
-# range, the README's table; the node refuses a name it does not declare and a value out of
+# range, docs/PARAMETERS.md; the node refuses a name it does not declare and a value out of
 # range). The defaults are the paper's gains (roll and pitch 75 N m/rad, 12 N m s/rad; yaw
 # off, it acts through beta) and the isotropic freefall configuration alpha = pi/4.
 # Nothing is overridden by default; for example:

@@ -1,5 +1,5 @@
 # AGRO hardware drivers (agro_drivers): what this robot overrides. Every parameter's
-# default, unit and range is in its node's PARAMS table (the README's parameter tables);
+# default, unit and range is in its node's PARAMS table (rendered in docs/PARAMETERS.md);
 # protocol facts and their sources: docs/HARDWARE.md. "uncertain" marks a value no primary
 # source confirms; check it on the robot and change it here.
 # Run one odrive_driver per board, named odrive_front / odrive_rear
@@ -15,7 +15,7 @@
 /**/odrive_front:
   ros__parameters:
     # robot-specific values only; every default, range and unit: the PARAMS table in
-    # agro_drivers/odrive_node.py (README "odrive_driver"). Torque and speed clamps:
+    # agro_drivers/odrive_node.py (docs/PARAMETERS.md "odrive_front"). Torque and speed clamps:
     # robot.motor_torque_limit_nm and robot.motor_no_load_speed_rad_s from robot.yaml
     # (the launch files load it before this file).
     port: /dev/ttyACM1

@@ -1,6 +1,6 @@
 # Mode manager (agro_control mode_manager): freefall detection, landing, teleop on the ground.
 # Overrides of its parameter table (agro_control/mode_manager.py PARAMS: every parameter with
-# its default, unit and range, the README's table; the node refuses a name it does not
+# its default, unit and range, docs/PARAMETERS.md; the node refuses a name it does not
 # declare and a value out of range). Units are in the names. |f| is the IMU's measured
 # specific force: ~9.8 m/s^2 at rest, ~0 in free fall, >= g when braking hard.
 #

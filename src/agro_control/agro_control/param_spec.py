@@ -4,8 +4,8 @@ Name, type, default, range, unit and description in one place (no ROS imports).
 
 Each node keeps one table ``{name: Param(...)}`` in the package that owns it. The table is
 what the node declares (:func:`agro_control.ros_params.declare_params`), what checks every
-value at start (a one-line :class:`ParamError` naming the parameter), and what the README's
-parameter tables are made from (:func:`markdown_table`). YAML files only override.
+value at start (a one-line :class:`ParamError` naming the parameter), and what the tables of
+docs/PARAMETERS.md are made from (:func:`markdown_table`). YAML files only override.
 """
 from __future__ import annotations
 
@@ -41,7 +41,7 @@ class Param:
     :param default: the value when nothing overrides it; ``None`` makes the parameter
         required (it must come from a parameter file, e.g. the robot's), and then ``type``
         must be given.
-    :param description: one line, for ``ros2 param describe`` and the README.
+    :param description: one line, for ``ros2 param describe`` and docs/PARAMETERS.md.
     :param unit: the unit ('' for none); also in the parameter's name by convention.
     :param low, high: inclusive range of a number, or of each element of a number array.
     :param choices: the allowed values of a string (or of each element of a string array).
@@ -86,7 +86,7 @@ class Param:
         return self.type[:-2] if self.is_array else self.type
 
     def range_text(self) -> str:
-        """Return the allowed values, for messages and the README ('' when anything goes)."""
+        """Return the allowed values, for messages and the docs ('' when anything goes)."""
         parts = []
         if self.low is not None or self.high is not None:
             lo = '-inf' if self.low is None else f'{self.low:g}'
@@ -182,7 +182,7 @@ def _fmt(value: Any) -> str:
 
 
 def markdown_table(specs: Mapping[str, Param], prefix: str = '') -> str:
-    """Return the README table of one node: parameter, type, default, range, meaning."""
+    """Return the markdown table of one node: parameter, type, default, range, meaning."""
     lines = ['| parameter | type | default | range | meaning |', '|---|---|---|---|---|']
     for name, s in specs.items():
         lines.append(f'| `{prefix}{name}` | {s.type} | {_fmt(s.default)} | '

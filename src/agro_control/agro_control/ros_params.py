@@ -100,7 +100,7 @@ def refuse_undeclared(node: Node, allowed: Iterable[str] = ()) -> None:
         more = f' (and {len(unknown) - 1} more: {", ".join(unknown[1:])})' \
             if len(unknown) > 1 else ''
         raise ParamError(f'{node.get_name()}: unknown parameter {unknown[0]}{more}; '
-                         f'see ros2 param list or the README')
+                         f'see ros2 param list or docs/PARAMETERS.md')
 
 
 @contextlib.contextmanager

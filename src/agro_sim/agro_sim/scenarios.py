@@ -119,7 +119,7 @@ SCENARIOS: dict[str, Scenario] = {
     # 1.6 m wall), rising at 2 m/s, 2 m/s forward and spinning about all three axes, after
     # an arm swing peaking at 3 g; it lands on the far side, below the release point. (At
     # three times these rates the rotors saturate for the whole fall and it lands 30 deg
-    # off: README, "Throws as thrown".)
+    # off: docs/SIMULATOR.md, "Throws as thrown".)
     'throw': Scenario(
         name='throw', description='thrown over a wall: a 3 g arm swing, released at 1.8 m '
         'rising at 2 m/s, 2 m/s forward, roll 10 deg, pitch -15 deg, spinning 20/-30/45 '

@@ -112,7 +112,7 @@ def _override_descriptor(o: Override) -> ParameterDescriptor:
 
 
 def override_markdown_table() -> str:
-    """Return the README table of the scenario overrides: parameter, agro throw option, range."""
+    """Return the table of the scenario overrides: parameter, agro throw option, range."""
     lines = ['| parameter | `agro throw` | range | meaning |', '|---|---|---|---|']
     for o in OVERRIDES:
         lines.append(f'| `{o.name}` | `{o.flag}` | {o.range_text()} | {o.help} |')
@@ -120,7 +120,7 @@ def override_markdown_table() -> str:
 
 
 def parameter_tables() -> str:
-    """Both README tables of the sim node."""
+    """Both markdown tables of the sim node."""
     return markdown_table(PARAMS) + '\n\n' + override_markdown_table()
 
 
