@@ -1,29 +1,35 @@
 #!/usr/bin/env python3
-"""The README's parameter tables, rendered from the parameter specs.
+"""The parameter tables of docs/PARAMETERS.md, rendered from the parameter specs.
 
 The specs are the nodes' ``PARAMS`` tables and ``robot_model.ROBOT_PARAMS``, so the
-README cannot drift from the code.
+documentation cannot drift from the code.
 
-Each table in README.md follows a marker line ``<!-- param-table: KEY -->`` (KEY: ``robot``,
-a node name, or ``launch.sim`` / ``launch.robot`` for the launch arguments); ``--write``
-replaces the table after each marker, ``--check`` exits 1 when one differs
-(``test/test_param_tables.py`` does the same check).
+Each table in docs/PARAMETERS.md follows a marker line ``<!-- param-table: KEY -->`` (KEY:
+``robot``, a node name, ``sim.overrides`` for the scenario overrides, or ``launch.sim`` /
+``launch.robot`` for the launch arguments).
+``--write`` replaces the table after each marker and appends, with a heading, the table of
+every KEY the file has no marker for yet (a new node); ``--check`` exits 1 when a table
+differs or is missing (``test/test_param_tables.py`` does the same check). Both default to
+docs/PARAMETERS.md; a file with no marker at all is refused (the README has no tables).
 
     eval "$(./agro env)" && . install/local_setup.bash   # from the repository root
     python tools/param_tables.py             # print every table, with its marker
-    python tools/param_tables.py --check README.md
-    python tools/param_tables.py --write README.md
+    python tools/param_tables.py --check docs/PARAMETERS.md
+    python tools/param_tables.py --write docs/PARAMETERS.md   # after adding a parameter
 """
 from __future__ import annotations
 
 import argparse
 import dataclasses
 import importlib
+import os
 import re
 import sys
 from typing import Mapping
 
 MARKER = re.compile(r'^<!-- param-table: ([\w.-]+) -->$')
+DEFAULT = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), 'docs',
+                       'PARAMETERS.md')
 
 
 def specs() -> dict[str, tuple[str, Mapping, str]]:
@@ -67,10 +73,13 @@ def launch_table(graph: str) -> str:
     return '\n'.join(lines)
 
 
+OVERRIDES_KEY = 'sim.overrides'
+
+
 def keys() -> list[str]:
-    """Every KEY a marker may name: the spec tables, and ``launch.<graph>``."""
+    """Every KEY a marker may name: the spec tables, the overrides, ``launch.<graph>``."""
     from agro_bringup.graph import LAUNCH_ARGUMENTS
-    return list(specs()) + [f'launch.{g}' for g in LAUNCH_ARGUMENTS]
+    return list(specs()) + [OVERRIDES_KEY] + [f'launch.{g}' for g in LAUNCH_ARGUMENTS]
 
 
 def render(key: str) -> str:
@@ -78,12 +87,15 @@ def render(key: str) -> str:
     from agro_control.param_spec import markdown_table
     if key.startswith('launch.'):
         return launch_table(key[len('launch.'):])
+    if key == OVERRIDES_KEY:
+        from agro_sim.sim_node import override_markdown_table
+        return override_markdown_table()
     _, table, prefix = specs()[key]
     return markdown_table(table, prefix)
 
 
-def readme_tables(text: str) -> list[tuple[str, int, int]]:
-    """(KEY, first line index, end line index) of each marked table in a README."""
+def marked_tables(text: str) -> list[tuple[str, int, int]]:
+    """(KEY, first line index, end line index) of each marked table in a file."""
     lines = text.split('\n')
     found = []
     for i, line in enumerate(lines):
@@ -98,27 +110,49 @@ def readme_tables(text: str) -> list[tuple[str, int, int]]:
     return found
 
 
-def update(text: str) -> str:
-    """Return the README with every marked table re-rendered."""
+def heading(key: str) -> str:
+    """Return the heading of KEY's section (for a table the file does not have yet)."""
+    if key.startswith('launch.'):
+        return f"`{key[len('launch.'):]}.launch.py` arguments"
+    if key == OVERRIDES_KEY:
+        return 'scenario overrides (`sim` parameters and `agro throw` options)'
+    return specs()[key][0]
+
+
+def missing(text: str) -> list[str]:
+    """Every KEY of the specs the text has no marked table for, in the specs' order."""
+    have = {k for k, _, _ in marked_tables(text)}
+    return [k for k in keys() if k not in have]
+
+
+def update(text: str, append_missing: bool = False) -> str:
+    """Return the text with every marked table re-rendered (and the missing ones appended)."""
     lines = text.split('\n')
-    for key, start, end in reversed(readme_tables(text)):
+    for key, start, end in reversed(marked_tables(text)):
         lines[start:end] = render(key).split('\n')
-    return '\n'.join(lines)
+    new = '\n'.join(lines)
+    if append_missing:
+        for key in missing(text):
+            new = new.rstrip('\n') + (f'\n\n### {heading(key)}\n<!-- param-table: {key} -->\n'
+                                      f'{render(key)}\n')
+    return new
 
 
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
-    p.add_argument('--check', metavar='README', help='exit 1 if a marked table differs')
-    p.add_argument('--write', metavar='README', help='re-render the marked tables in place')
+    p.add_argument('--check', metavar='FILE', nargs='?', const=DEFAULT,
+                   help='exit 1 if a table differs or is missing (default docs/PARAMETERS.md)')
+    p.add_argument('--write', metavar='FILE', nargs='?', const=DEFAULT,
+                   help='re-render the tables in place, append missing ones '
+                        '(default docs/PARAMETERS.md)')
     args = p.parse_args(argv)
     path = args.check or args.write
     if path is None:
-        for key, (heading, _, _) in specs().items():
-            print(f'### {heading}\n<!-- param-table: {key} -->\n{render(key)}\n')
+        for key, (title, _, _) in specs().items():
+            print(f'### {title}\n<!-- param-table: {key} -->\n{render(key)}\n')
         for key in keys():
-            if key.startswith('launch.'):
-                print(f"### {key[len('launch.'):]}.launch.py arguments\n"
-                      f'<!-- param-table: {key} -->\n{render(key)}\n')
+            if key not in specs():
+                print(f'### {heading(key)}\n<!-- param-table: {key} -->\n{render(key)}\n')
         return 0
     try:
         with open(path, encoding='utf-8') as f:
@@ -126,18 +160,23 @@ def main(argv=None) -> int:
     except OSError as exc:
         print(f'param_tables: {exc}', file=sys.stderr)
         return 2
-    unknown = sorted({k for k, _, _ in readme_tables(text)} - set(keys()))
+    if not marked_tables(text):
+        print(f'param_tables: {path} has no param-table marker; the tables live in '
+              f'docs/PARAMETERS.md: python tools/param_tables.py --write docs/PARAMETERS.md',
+              file=sys.stderr)
+        return 1
+    unknown = sorted({k for k, _, _ in marked_tables(text)} - set(keys()))
     if unknown:
         print(f'param_tables: {path}: no parameter table {unknown[0]}', file=sys.stderr)
         return 1
-    new = update(text)
+    new = update(text, append_missing=True)
     if args.write:
         with open(path, 'w', encoding='utf-8') as f:
             f.write(new)
         return 0
     if new != text:
-        print(f'param_tables: {path}: a parameter table differs from the specs; run '
-              f'python tools/param_tables.py --write {path}', file=sys.stderr)
+        print(f'param_tables: {path}: a parameter table differs from the specs or is missing; '
+              f'run python tools/param_tables.py --write {path}', file=sys.stderr)
         return 1
     return 0
 
