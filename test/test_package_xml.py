@@ -24,7 +24,7 @@ ROSDEP_KEYS = {
     'compression': 'python3-zstandard',   # compression.zstd: Python 3.14's own, else a pip one
 }
 """Python import name -> rosdep key (a key rosdep does not resolve on the robot's distro
-is installed with pip there: the README says which)."""
+is installed with pip there: docs/ROBOT.md says which)."""
 
 LAUNCH_ONLY = {'launch', 'launch_ros'}
 """Imported by the launch files only; listed as exec_depend of agro_bringup."""

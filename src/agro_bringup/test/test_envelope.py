@@ -194,7 +194,7 @@ def test_monte_carlo_paper_cases_with_min_time(capsys):
     """``--paper --laws pd,min-time``: both laws on the same drawn robots in the four cases.
 
     Two draws (seed 0): min-time lands stiller than pd on the drop and the preset ledge (as
-    in all 200 draws of the README's run; on the ledge from driving only in 110 of 200).
+    in all 200 draws of a --paper run; on the ledge from driving only in 110 of 200).
     """
     assert env.main(['monte-carlo', '--paper', '--samples', '2', '--laws', 'pd,min-time',
                      '--detection', '0.04', '--cache', '', '--workers', '1', '--json']) == 0
