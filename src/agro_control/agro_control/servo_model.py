@@ -6,10 +6,12 @@ position gain near the target; the acceleration towards that rate is limited too
 step of ``dt_s`` the acceleration is held, so angle and rate are integrated exactly; the
 angle stops at the steering range; a servo that has arrived holds its target exactly.
 
-The simulator (``agro_sim.dynamics``) uses :func:`acceleration` inside its physics step; the
-servo driver runs :class:`ServoModel` to publish ``steering/state`` as an *estimate* (the
-Maestro and the HS-1000SGT report no position), so the consumers see the same meaning in
-both worlds. Every array has the wheels on its last axis (any leading batch shape).
+The simulator (``agro_sim.dynamics``) uses :func:`acceleration` inside its physics step, and
+its compiled kernel repeats the law in scalar form (``agro_sim.kernel._servo``, held equal
+by ``test_kernel_servo_law_is_the_dynamics_one``: change both); the servo driver runs
+:class:`ServoModel` to publish ``steering/state`` as an *estimate* (the Maestro and the
+HS-1000SGT report no position), so the consumers see the same meaning in both worlds. Every
+array has the wheels on its last axis (any leading batch shape).
 """
 from __future__ import annotations
 

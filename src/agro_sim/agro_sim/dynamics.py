@@ -5,7 +5,9 @@ turns about its steering axis (a servo, prescribed motion) and carries a rotor t
 about the axle n_i = (-sin delta_i, cos delta_i, 0) under its hub-motor torque.
 
 Every array has a leading batch axis N: one call advances N independent throws at once
-(the single-throw simulator is N = 1 of the same code).
+(the single-throw simulator is N = 1 of the same code). This is the readable reference;
+:mod:`agro_sim.kernel` is the same arithmetic compiled by numba, held to this by
+``test_compiled_kernel_matches_the_numpy_reference``: a change goes into both.
 
 Formulation (why momentum is conserved exactly in flight). The state holds
 - x_c, v_c: position and velocity of the *system* centre of mass (world, m, m/s),
