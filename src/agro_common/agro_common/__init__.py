@@ -1,0 +1,1 @@
+"""AGRO common contracts: parameters, topics and QoS, node start-up and shutdown, the gate."""

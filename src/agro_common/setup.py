@@ -1,0 +1,4 @@
+"""Metadata, entry points and data files: setup.cfg."""
+from setuptools import setup
+
+setup()
