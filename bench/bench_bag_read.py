@@ -36,7 +36,7 @@ def write_bag(path: str, minutes: float) -> int:
     from sensor_msgs.msg import Imu
 
     from agro_bringup.bag import BagWriter
-    from agro_control.interfaces import COMMAND_QOS, SENSOR_QOS
+    from agro_common.interfaces import COMMAND_QOS, SENSOR_QOS
     from agro_control.msg_conv import time_from_ns
 
     n = int(minutes * 60.0 * IMU_RATE_HZ)

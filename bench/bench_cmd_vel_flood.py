@@ -36,7 +36,7 @@ def flood_main(rate_hz: float) -> None:
     """Return the flooding process: Twist (vx 0.5 m/s) at ``rate_hz`` until terminated."""
     import rclpy
     from geometry_msgs.msg import Twist
-    from agro_control import interfaces as ifc
+    from agro_common import interfaces as ifc
     rclpy.init()
     node = rclpy.create_node('bench_flood')
     pub = node.create_publisher(Twist, ifc.CMD_VEL_TOPIC, ifc.LATEST_QOS)
@@ -79,9 +79,9 @@ def run(seconds: float, rate_hz: float, flood_hz: float) -> dict:
     from sensor_msgs.msg import Imu
     from std_srvs.srv import SetBool
 
-    from agro_control import interfaces as ifc
+    from agro_common import interfaces as ifc
     from agro_control.msg_conv import stamp_ns, time_from_ns
-    from agro_control.robot_model import STANDARD_GRAVITY_M_S2
+    from agro_common.robot_model import STANDARD_GRAVITY_M_S2
 
     children = [subprocess.Popen(node_command(n), stdout=subprocess.DEVNULL,
                                  stderr=subprocess.DEVNULL)

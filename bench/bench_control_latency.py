@@ -70,7 +70,7 @@ class Echo:
         from rclpy.node import Node
         from sensor_msgs.msg import Imu
 
-        from agro_control import interfaces as ifc
+        from agro_common import interfaces as ifc
         node = Node('bench_echo', context=context)
         pub = node.create_publisher(WheelCommand, ifc.WHEEL_COMMAND_TOPIC, ifc.COMMAND_QOS)
 
@@ -112,8 +112,8 @@ def arm(source, ex) -> None:
     from sensor_msgs.msg import Imu
     from std_srvs.srv import SetBool
 
-    from agro_control import interfaces as ifc
-    from agro_control.robot_model import STANDARD_GRAVITY_M_S2
+    from agro_common import interfaces as ifc
+    from agro_common.robot_model import STANDARD_GRAVITY_M_S2
     client = source.create_client(SetBool, ifc.ARM_SERVICE)
     pub = source.create_publisher(Imu, ifc.IMU_TOPIC, ifc.SENSOR_QOS)
     rest = Imu()
@@ -137,7 +137,7 @@ def measure(path: str, layout: str, executor_kind: str, rate_hz: float,
     from agro_msgs.msg import WheelCommand
     from sensor_msgs.msg import Imu
 
-    from agro_control import interfaces as ifc
+    from agro_common import interfaces as ifc
     from agro_control.msg_conv import stamp_ns, time_from_ns
 
     ctx = rclpy.context.Context()

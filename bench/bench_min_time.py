@@ -31,10 +31,10 @@ import numpy as np
 
 from agro_control.attitude_law import FreefallController
 from agro_control.min_time_law import MinTimeController
-from agro_control.robot_model import RobotParams
+from agro_common.robot_model import RobotParams
 from agro_bringup.metrics import held_to_end
 from agro_bringup.param_files import node_values, robot_params
-from agro_control.rotations import euler_from_quat
+from agro_common.rotations import euler_from_quat
 from agro_sim.imu_model import ImuModel, ImuNoise
 from agro_sim.scenarios import apply_overrides, get_scenario
 from agro_sim.simulation import Simulation
@@ -162,7 +162,7 @@ def node_step_times(law: str, rate_hz: float, samples: int = 2000,
     from agro_bringup.param_files import robot_overrides
     from agro_control.attitude_controller import AttitudeController
     from agro_control.msg_conv import time_from_ns
-    from agro_control.rotations import quat_from_euler
+    from agro_common.rotations import quat_from_euler
     ctx = rclpy.Context()
     rclpy.init(context=ctx)
     try:

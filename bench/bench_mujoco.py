@@ -28,9 +28,9 @@ from typing import Optional, Sequence
 
 import numpy as np
 
-from agro_control.robot_model import RobotParams
+from agro_common.robot_model import RobotParams
 from agro_bringup.param_files import robot_params
-from agro_control.rotations import quat_multiply
+from agro_common.rotations import quat_multiply
 from agro_sim.dynamics import MODE_TORQUE
 from agro_sim.scenarios import get_scenario
 from agro_sim.simulation import Simulation

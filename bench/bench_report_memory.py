@@ -46,7 +46,7 @@ def write_session(path: str, minutes: float) -> tuple[int, float]:
     from sensor_msgs.msg import Imu
 
     from agro_bringup.bag import BagWriter
-    from agro_control.interfaces import COMMAND_QOS, SENSOR_QOS
+    from agro_common.interfaces import COMMAND_QOS, SENSOR_QOS
     from agro_control.msg_conv import time_from_ns
 
     n = int(minutes * 60.0 * IMU_RATE_HZ)

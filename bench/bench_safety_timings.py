@@ -32,8 +32,8 @@ import rclpy  # noqa: E402
 from rclpy.executors import SingleThreadedExecutor  # noqa: E402
 
 from agro_bringup.graph import GRAPHS, config_dir  # noqa: E402
-from agro_control import interfaces as ifc, spinning  # noqa: E402
-from agro_control.robot_model import STANDARD_GRAVITY_M_S2 as G  # noqa: E402
+from agro_common import interfaces as ifc, spinning  # noqa: E402
+from agro_common.robot_model import STANDARD_GRAVITY_M_S2 as G  # noqa: E402
 
 WAIT_S = 20.0
 

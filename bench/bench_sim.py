@@ -40,7 +40,7 @@ from typing import Callable, Optional, Sequence
 
 import numpy as np
 
-from agro_control.robot_model import RobotParams
+from agro_common.robot_model import RobotParams
 from agro_bringup.param_files import robot_params
 from agro_sim.scenarios import Scenario, get_scenario
 from agro_sim.simulation import Simulation
@@ -207,7 +207,7 @@ def node_rtf(seconds: float, responder: bool) -> dict[str, float]:
     from sensor_msgs.msg import Imu
 
     from agro_bringup.graph import ALL_NODES, make_node
-    from agro_control import interfaces as io
+    from agro_common import interfaces as io
     from agro_msgs.msg import SteeringCommand, WheelCommand
 
     ctx = Context()

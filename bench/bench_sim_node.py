@@ -41,7 +41,7 @@ BARE_PUBLISHER = r"""
 import sys, rclpy
 from rclpy.node import Node
 from sensor_msgs.msg import Imu
-from agro_control import interfaces as io
+from agro_common import interfaces as io
 rclpy.init()
 node = Node('bench_bare_imu')
 pub = node.create_publisher(Imu, io.IMU_TOPIC, io.SENSOR_QOS)
@@ -60,7 +60,7 @@ DEADLINE_PUBLISHER = r"""
 import threading, time, rclpy
 from rclpy.node import Node
 from sensor_msgs.msg import Imu
-from agro_control import interfaces as io
+from agro_common import interfaces as io
 rclpy.init()
 node = Node('bench_deadline_imu')
 pub = node.create_publisher(Imu, io.IMU_TOPIC, io.SENSOR_QOS)
@@ -91,7 +91,7 @@ PERIOD_S = 0.005
 
 
 def _spin(executor, seconds: float, until: Callable[[], bool] = lambda: False) -> None:
-    from agro_control import spinning
+    from agro_common import spinning
     spinning.spin_until(executor, until, seconds)
 
 
@@ -136,7 +136,7 @@ def bare_free_run(seconds: float) -> float:
     from rosgraph_msgs.msg import Clock as ClockMsg
     from sensor_msgs.msg import Imu, JointState
 
-    from agro_control import interfaces as io
+    from agro_common import interfaces as io
     from agro_control.msg_conv import time_from_ns
     ctx = Context()
     rclpy.init(context=ctx)
@@ -222,7 +222,7 @@ def bare_timer_instants(seconds: float) -> dict[str, float]:
     from rclpy.executors import SingleThreadedExecutor
     from sensor_msgs.msg import Imu
 
-    from agro_control import interfaces as io
+    from agro_common import interfaces as io
     ctx = Context()
     rclpy.init(context=ctx)
     ex = SingleThreadedExecutor(context=ctx)
@@ -280,7 +280,7 @@ def imu_periods(cmd: list[str], seconds: float) -> dict[str, float]:
     from rclpy.executors import SingleThreadedExecutor
     from sensor_msgs.msg import Imu
 
-    from agro_control import interfaces as io
+    from agro_common import interfaces as io
     proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     ctx = Context()
     rclpy.init(context=ctx)

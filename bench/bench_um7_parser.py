@@ -32,7 +32,7 @@ import struct
 import time
 from typing import Callable
 
-from agro_control import rotations as rot
+from agro_common import rotations as rot
 
 from agro_drivers import um7_codec as codec
 from agro_drivers.um7_core import AccelUnitCheck, Um7Core

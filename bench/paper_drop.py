@@ -25,9 +25,9 @@ from typing import Optional, Sequence
 import numpy as np
 
 from agro_control.attitude_law import FreefallController
-from agro_control.robot_model import STANDARD_GRAVITY_M_S2, WHEEL_NAMES
+from agro_common.robot_model import STANDARD_GRAVITY_M_S2, WHEEL_NAMES
 from agro_bringup.param_files import node_values, robot_params
-from agro_control.rotations import euler_from_quat
+from agro_common.rotations import euler_from_quat
 from agro_sim.dynamics import MODE_TORQUE
 from agro_sim.imu_model import ImuModel, ImuNoise
 from agro_sim.scenarios import get_scenario

@@ -8,7 +8,7 @@ import pytest
 
 from agro_bringup.closed_loop import LoopConfig, run_batch
 from agro_bringup.envelope import default_setting, scenario_of
-from agro_control.robot_model import RobotParams
+from agro_common.robot_model import RobotParams
 
 CELLS = [
     ({'scenario': 'drop'}, {'scenario': 'drop'}),

@@ -8,7 +8,7 @@ from geometry_msgs.msg import Twist
 from nav_msgs.msg import Odometry
 
 from agro_bringup.graph import GraphRunner
-from agro_control import interfaces as io
+from agro_common import interfaces as io
 from agro_control.msg_conv import stamp_s
 from agro_msgs.msg import Mode
 

@@ -13,7 +13,7 @@ import math
 import numpy as np
 import pytest
 
-from agro_control.rotations import euler_from_quat
+from agro_common.rotations import euler_from_quat
 
 CASES = [('drop', False), ('drop', True), ('ledge', False), ('ledge', True)]
 T_STAR_S = {('drop', False): 0.337, ('drop', True): 0.278, ('ledge', False): 0.376,

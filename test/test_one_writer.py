@@ -9,7 +9,7 @@ import os
 import pytest
 
 from agro_bringup.graph import GRAPHS, GraphRunner
-from agro_control import topic_names
+from agro_common import topic_names
 
 
 def _overrides(graph, tmp_path):

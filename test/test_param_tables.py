@@ -2,7 +2,7 @@
 import importlib.util
 import os
 
-from agro_control.robot_model import ROBOT_PARAMS
+from agro_common.robot_model import ROBOT_PARAMS
 
 REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 HEADER = '| parameter | type | default | range | meaning |'

@@ -16,7 +16,7 @@ from rclpy.executors import SingleThreadedExecutor
 from sensor_msgs.msg import Imu
 
 from agro_bringup import graph
-from agro_control import interfaces as io
+from agro_common import interfaces as io
 from agro_bringup.throw import ThrowOptions, run_throw
 
 

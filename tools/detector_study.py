@@ -57,7 +57,7 @@ from agro_bringup.closed_loop import LoopConfig, run_batch
 from agro_bringup.envelope import default_setting, scenario_of
 from agro_control.ground_drive import GroundDrive, GroundDriveConfig, ModeCommander
 from agro_control.mode_machine import ModeState
-from agro_control.robot_model import RobotParams
+from agro_common.robot_model import RobotParams
 from agro_sim.dynamics import ContactParams
 from agro_sim.imu_model import ImuModel, ImuNoise
 from agro_sim.scenarios import get_scenario

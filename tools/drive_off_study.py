@@ -33,9 +33,9 @@ from typing import Callable, Optional
 import numpy as np
 
 from agro_control.attitude_law import FreefallController
-from agro_control.robot_model import RobotParams
+from agro_common.robot_model import RobotParams
 from agro_bringup.param_files import node_values, robot_params
-from agro_control.rotations import euler_from_quat
+from agro_common.rotations import euler_from_quat
 from agro_sim.dynamics import MODE_TORQUE, MODE_VELOCITY
 from agro_sim.scenarios import get_scenario
 from agro_sim.simulation import Simulation

@@ -20,7 +20,7 @@ import numpy as np
 from agro_bringup.closed_loop import LoopConfig, run_batch
 from agro_bringup.envelope import default_setting, scenario_of
 from agro_bringup.throw import ThrowOptions, run_throw
-from agro_control.robot_model import RobotParams
+from agro_common.robot_model import RobotParams
 
 ANGLES = ('roll_deg_at_touchdown', 'pitch_deg_at_touchdown')
 TIMES = ('release_time_s', 'touchdown_time_s', 'detection_delay_s')

@@ -69,10 +69,10 @@ from typing import Optional, Sequence
 
 import numpy as np
 
-from agro_control.robot_model import RobotParams
+from agro_common.robot_model import RobotParams
 from agro_bringup.metrics import held_to_end
 from agro_bringup.param_files import robot_params
-from agro_control.rotations import euler_from_quat
+from agro_common.rotations import euler_from_quat
 from agro_control.wheel_mode import WheelMode
 
 MODE_TORQUE = int(WheelMode.TORQUE)
@@ -930,7 +930,7 @@ def case_label(name: str, from_driving: bool) -> str:
 
 def free_fall_s(scenario) -> float:
     """Time [s] a point falls the scenario's height with its vertical release velocity."""
-    from agro_control.robot_model import STANDARD_GRAVITY_M_S2 as g
+    from agro_common.robot_model import STANDARD_GRAVITY_M_S2 as g
     vz = float(scenario.velocity_m_s[2])
     return (vz + math.sqrt(vz * vz + 2.0 * g * scenario.height_m)) / g
 

@@ -33,8 +33,8 @@ def specs() -> dict[str, tuple[str, Mapping, str]]:
     are left out).
     """
     from agro_bringup.graph import ALL_NODES
-    from agro_control.param_spec import Param
-    from agro_control.robot_model import ROBOT_PARAMS, ROBOT_PREFIX
+    from agro_common.param_spec import Param
+    from agro_common.robot_model import ROBOT_PARAMS, ROBOT_PREFIX
 
     from agro_bringup.param_files import robot_values
 
@@ -75,7 +75,7 @@ def keys() -> list[str]:
 
 def render(key: str) -> str:
     """Return the markdown table of one KEY."""
-    from agro_control.param_spec import markdown_table
+    from agro_common.param_spec import markdown_table
     if key.startswith('launch.'):
         return launch_table(key[len('launch.'):])
     _, table, prefix = specs()[key]

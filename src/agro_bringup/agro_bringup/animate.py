@@ -19,10 +19,10 @@ from typing import Any, Iterable, Optional, Sequence
 
 import numpy as np
 
-from agro_control import topic_names as tn
-from agro_control.robot_model import WHEEL_NAMES, RobotParams
+from agro_common import topic_names as tn
+from agro_common.robot_model import WHEEL_NAMES, RobotParams
 from agro_control.robot_shapes import Shape, box_corners, cylinder_rims, robot_shapes
-from agro_control.rotations import euler_from_quat
+from agro_common.rotations import euler_from_quat
 
 
 class AnimationError(Exception):

@@ -366,7 +366,7 @@ def _bag_track(reader: Any, args: argparse.Namespace, found: Any, prog: str) -> 
     from agro_bringup.bag import BagError
     from agro_bringup.metrics import (IMU_TOPIC, STEERING_STATE_TOPIC, WHEEL_STATE_TOPIC,
                                       bag_topic_name)
-    from agro_control import topic_names as tn
+    from agro_common import topic_names as tn
     from agro_bringup.param_files import robot_params as load_robot_params
     names = {'odom_topic': bag_topic_name(tn.SIM_ODOM_TOPIC, args.namespace),
              'imu_topic': found.topics.get(IMU_TOPIC),
@@ -450,8 +450,8 @@ def _namespace_from_ros_args(ros_args: Sequence[str]) -> Optional[str]:
 def cmd_graph(argv: Sequence[str]) -> int:
     args = graph_parser().parse_args(list(argv))
     from agro_bringup.graph import GRAPHS, GraphRunner, parse_assignments
-    from agro_control.node_main import OrderlyShutdown
-    from agro_control.param_spec import ParamError
+    from agro_common.node_main import OrderlyShutdown
+    from agro_common.param_spec import ParamError
     names = [s.name for s in GRAPHS[args.graph]] if args.graph in GRAPHS else \
         [n.strip() for n in args.graph.split(',') if n.strip()]
     namespace = _namespace_from_ros_args(args.ros_args) or args.namespace

@@ -31,7 +31,7 @@ from agro_control.batch_mode_machine import FAULT, FREEFALL, GROUND, LANDING, Ba
 from agro_control.min_time_law import MinTimeController
 from agro_control.mode_machine import ModeConfig, ModeState
 from agro_control.wheel_mode import WheelMode
-from agro_control.robot_model import RobotParams
+from agro_common.robot_model import RobotParams
 from agro_sim.dynamics import ContactParams
 from agro_sim.imu_model import ImuModel, ImuNoise
 from agro_sim.scenarios import Scenario

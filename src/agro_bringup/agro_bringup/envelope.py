@@ -127,7 +127,7 @@ class Setting:
 
 def default_setting(noise: bool = True, seed: int = 0, **success: float) -> Setting:
     """Return the project's parameter files, as the graph's nodes would read them."""
-    from agro_control.param_spec import defaults
+    from agro_common.param_spec import defaults
     from agro_bringup.param_files import node_values, robot_params
     from agro_sim.sim_params import PARAMS as SIM_PARAMS
     sim = {**defaults(SIM_PARAMS), **node_values('sim')}
@@ -169,15 +169,17 @@ _CODE_DIGEST: list[str] = []
 def code_digest() -> str:
     """Return a digest of the code a chunk's result depends on.
 
-    The sources of agro_control, agro_sim and this package's closed loop: a cached chunk is
-    not reused once a law, the simulator or the loop has changed.
+    The sources of agro_common, agro_control, agro_sim and this package's closed loop: a
+    cached chunk is not reused once a law, the robot model, the simulator or the loop has
+    changed.
     """
     if not _CODE_DIGEST:
         import agro_bringup
+        import agro_common
         import agro_control
         import agro_sim
         files = []
-        for pkg in (agro_control, agro_sim):
+        for pkg in (agro_common, agro_control, agro_sim):
             root = os.path.dirname(os.path.abspath(pkg.__file__))
             files += [os.path.join(root, f) for f in sorted(os.listdir(root))
                       if f.endswith('.py')]
@@ -211,7 +213,7 @@ def scenario_of(cell: dict[str, Any]):
 def run_chunk(setting: Setting, chunk: Chunk) -> list[dict[str, Any]]:
     """Run one chunk; each cell comes back with its inputs, figures and ``success``."""
     from agro_bringup.closed_loop import LoopConfig, run_batch, success
-    from agro_control.robot_model import RobotParams
+    from agro_common.robot_model import RobotParams
     nominal = RobotParams.from_mapping(setting.robot)
     plant = RobotParams.from_mapping({**setting.robot, **dict(chunk.robot_overrides)})
     if chunk.law not in LAWS:

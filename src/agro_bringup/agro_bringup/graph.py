@@ -22,8 +22,8 @@ from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
-from agro_control.param_spec import ParamError
-from agro_control.ros_params import ALWAYS_ALLOWED
+from agro_common.param_spec import ParamError
+from agro_common.ros_params import ALWAYS_ALLOWED
 from agro_sim.scenarios import scenario_names
 
 from .param_files import config_dir

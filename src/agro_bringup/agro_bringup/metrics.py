@@ -30,15 +30,15 @@ import dataclasses
 import math
 from typing import Any, Iterable, Mapping, Optional
 
-from agro_control.robot_model import STANDARD_GRAVITY_M_S2, WHEEL_NAMES
-from agro_control.topic_names import (ATTITUDE_STATE_TOPIC, IMU_TOPIC, MODE_TOPIC,
-                                      SIM_TOUCHDOWN_TOPIC, WHEEL_COMMAND_TOPIC,
-                                      WHEEL_STATE_TOPIC, absolute)
-from agro_control.topic_names import STEERING_STATE_TOPIC as _STEERING_STATE
+from agro_common.robot_model import STANDARD_GRAVITY_M_S2, WHEEL_NAMES
+from agro_common.topic_names import (ATTITUDE_STATE_TOPIC, IMU_TOPIC, MODE_TOPIC,
+                                     SIM_TOUCHDOWN_TOPIC, WHEEL_COMMAND_TOPIC,
+                                     WHEEL_STATE_TOPIC, absolute)
+from agro_common.topic_names import STEERING_STATE_TOPIC as _STEERING_STATE
 from agro_control.wheel_mode import WheelMode
 from agro_control.mode_machine import ModeState
 from agro_control.msg_conv import stamp_s
-from agro_control.rotations import euler_from_quat
+from agro_common.rotations import euler_from_quat
 import numpy as np
 
 # bags hold absolute names (the topic table's are relative): the root namespace's

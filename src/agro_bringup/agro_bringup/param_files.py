@@ -24,8 +24,8 @@ import os
 import re
 from typing import Any, Iterable, Mapping, Optional, Sequence
 
-from agro_control.param_spec import ParamError
-from agro_control.robot_model import ROBOT_PREFIX, RobotParams
+from agro_common.param_spec import ParamError
+from agro_common.robot_model import ROBOT_PREFIX, RobotParams
 
 
 def config_dir() -> str:
@@ -152,7 +152,7 @@ def node_values(name: str, directory: Optional[str] = None) -> dict[str, Any]:
     import importlib
 
     from agro_bringup.graph import ALL_NODES
-    from agro_control.param_spec import defaults
+    from agro_common.param_spec import defaults
 
     spec = ALL_NODES[name]
     table = importlib.import_module(spec.factory.partition(':')[0]).PARAMS

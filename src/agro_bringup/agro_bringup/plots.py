@@ -17,7 +17,7 @@ import matplotlib
 
 matplotlib.use('Agg')
 
-from agro_control.robot_model import WHEEL_NAMES  # noqa: E402
+from agro_common.robot_model import WHEEL_NAMES  # noqa: E402
 from matplotlib.figure import Figure  # noqa: E402
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
@@ -66,7 +66,7 @@ def plot_throw(runs: dict[str, ThrowSeries], path: str | os.PathLike[str], *,
         time axis of each starts at its own IMU release (first sample if none found).
     :param path: the PNG file to write (directories are created).
     :param title: figure title (default: the run labels), wrapped to the figure's width.
-    :param robot: the robot parameters (agro_control.robot_model.RobotParams): the steering
+    :param robot: the robot parameters (agro_common.robot_model.RobotParams): the steering
         range and the no-load speed are drawn as the limits of their panels.
     :returns: the path written.
     :raises ValueError: no runs, or a run without IMU samples.

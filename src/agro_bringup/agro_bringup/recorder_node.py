@@ -21,10 +21,10 @@ from __future__ import annotations
 import os
 from typing import Any, Optional
 
-from agro_control import interfaces as itf
-from agro_control.node_main import run_node
-from agro_control.param_spec import Param, ParamError
-from agro_control.ros_params import declare_params, refuse_undeclared
+from agro_common import interfaces as itf
+from agro_common.node_main import run_node
+from agro_common.param_spec import Param, ParamError
+from agro_common.ros_params import declare_params, refuse_undeclared
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
@@ -40,7 +40,7 @@ TOPIC_TABLE: dict[str, tuple[str, QoSProfile]] = {
 """Known AGRO topics (absolute names, as bags hold them).
 
 Each with its type and the QoS its publishers offer (the shared table of
-agro_control.topic_names, profiles from agro_control.interfaces).
+agro_common.topic_names, profiles from agro_common.interfaces).
 """
 
 DEFAULT_TOPICS: tuple[str, ...] = (
@@ -252,7 +252,7 @@ class Recorder(Node):
 def main(args: Optional[list[str]] = None) -> None:
     """Entry point (``ros2 run agro_bringup recorder``).
 
-    SIGINT and SIGTERM end the spin (agro_control.node_main: one orderly shutdown, later
+    SIGINT and SIGTERM end the spin (agro_common.node_main: one orderly shutdown, later
     signals only counted), then the bag is closed cleanly; a bag that cannot be created
     is one line and exit 1.
     """

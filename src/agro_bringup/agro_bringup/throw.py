@@ -17,7 +17,7 @@ from agro_bringup.metrics import (SERIES_TOPICS, SeriesBuilder, ThrowSeries,
                                   compute_figures)
 from agro_bringup.msgdefs import message_class
 from agro_bringup.recorder_node import TOPIC_TABLE, adapted_qos
-from agro_control import interfaces as io
+from agro_common import interfaces as io
 from agro_control.msg_conv import stamp_s
 from agro_msgs.msg import Touchdown
 from agro_sim.scenarios import Scenario, apply_overrides, get_scenario

@@ -12,7 +12,7 @@ import dataclasses
 import math
 from typing import Any, Callable
 
-from agro_control import spinning
+from agro_common import spinning
 import numpy as np
 import pytest
 
@@ -69,7 +69,7 @@ def make_synthetic_throw(*, controlled: bool = True, with_touchdown_event: bool 
     In the free fall the attitude decays to level (controlled) or drifts (uncontrolled).
     """
     from agro_msgs.msg import AttitudeControllerState, Mode, Touchdown, WheelCommand
-    from agro_control.rotations import quat_from_euler
+    from agro_common.rotations import quat_from_euler
     from sensor_msgs.msg import Imu, JointState
 
     g = 9.80665

@@ -12,9 +12,9 @@ from PIL import Image
 from sensor_msgs.msg import Imu, JointState
 
 from agro_bringup.animate import (AnimationError, animate, filmstrip, track_from_messages)
-from agro_control.robot_model import WHEEL_NAMES
+from agro_common.robot_model import WHEEL_NAMES
 from agro_bringup.param_files import robot_params
-from agro_control.rotations import quat_from_euler
+from agro_common.rotations import quat_from_euler
 
 ROBOT = robot_params()
 

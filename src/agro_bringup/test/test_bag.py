@@ -5,7 +5,7 @@ import shutil
 from agro_bringup import msgdefs
 from agro_bringup.bag import (BagError, BagReader, BagWriter, DURATION_INFINITE,
                               qos_from_dict, qos_to_dict)
-from agro_control.interfaces import COMMAND_QOS, LATCHED_QOS, SENSOR_QOS
+from agro_common.interfaces import COMMAND_QOS, LATCHED_QOS, SENSOR_QOS
 from agro_msgs.msg import (AttitudeControllerState, Mode, SteeringCommand, Touchdown,
                            WheelCommand)
 from mcap.reader import make_reader

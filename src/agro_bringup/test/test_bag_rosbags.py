@@ -6,7 +6,7 @@
 """
 from agro_bringup import msgdefs
 from agro_bringup.bag import BagReader, BagWriter
-from agro_control.interfaces import COMMAND_QOS, LATCHED_QOS, SENSOR_QOS
+from agro_common.interfaces import COMMAND_QOS, LATCHED_QOS, SENSOR_QOS
 from agro_msgs.msg import AttitudeControllerState, Mode, WheelCommand
 import numpy as np
 import pytest

@@ -62,7 +62,7 @@ def test_layout_topics_are_the_topic_tables():
     The 3D panel's marker topics are the ones the sim and the controller publish (the
     shared topic table), with the types the layout expects.
     """
-    from agro_control import topic_names as tn
+    from agro_common import topic_names as tn
     layout = json.loads(LAYOUT.read_text())
     for topic in layout['configById']['3D!agro3d']['topics']:
         assert topic.lstrip('/') in tn.TOPICS, topic

@@ -154,7 +154,7 @@ def test_format_figures_and_comparison(synthetic_throw):
 
 
 def test_topic_names_match_the_shared_interfaces():
-    from agro_control import interfaces
+    from agro_common import interfaces
     assert metrics.IMU_TOPIC == interfaces.absolute(interfaces.IMU_TOPIC)
     assert metrics.MODE_TOPIC == interfaces.absolute(interfaces.MODE_TOPIC)
     assert metrics.WHEEL_COMMAND_TOPIC == interfaces.absolute(interfaces.WHEEL_COMMAND_TOPIC)

@@ -84,7 +84,7 @@ def test_each_wheel_steering_and_speed_against_its_limit(synthetic_throw):
     from sensor_msgs.msg import JointState
     from agro_bringup.plots import draw_throw
     from agro_bringup.param_files import robot_params as load_robot_params
-    from agro_control.robot_model import WHEEL_NAMES
+    from agro_common.robot_model import WHEEL_NAMES
     robot = load_robot_params()
     messages = list(synthetic_throw().messages)
     t0 = messages[0][2]

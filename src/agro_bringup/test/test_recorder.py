@@ -4,8 +4,8 @@ import os
 from agro_bringup.bag import BagReader
 from agro_bringup.metrics import SERIES_TOPICS
 from agro_bringup.recorder_node import PARAMS, TOPIC_TABLE, Recorder
-from agro_control.param_spec import ParamError
-from agro_control.interfaces import COMMAND_QOS, LATCHED_QOS, SENSOR_QOS
+from agro_common.param_spec import ParamError
+from agro_common.interfaces import COMMAND_QOS, LATCHED_QOS, SENSOR_QOS
 from agro_msgs.msg import Mode, WheelCommand
 from builtin_interfaces.msg import Time
 import pytest

@@ -10,7 +10,7 @@ import sys
 import time
 
 from agro_bringup.bag import BagReader, recover_bag
-from agro_control.interfaces import COMMAND_QOS
+from agro_common.interfaces import COMMAND_QOS
 from agro_msgs.msg import WheelCommand
 from mcap.reader import make_reader
 import pytest

@@ -1,4 +1,4 @@
-"""ROS glue of :mod:`agro_control.actuator_gate`.
+"""ROS glue of :mod:`agro_common.actuator_gate`.
 
 What every actuator node (the ODrive and servo drivers, the simulator) attaches to
 learn whether it may act.
@@ -10,10 +10,10 @@ from typing import Callable, Sequence
 from agro_msgs.msg import Mode
 from rclpy.node import Node
 
-from agro_control import interfaces as ifc
-from agro_control.actuator_gate import (DEFAULT_MODE_SOURCE, DEFAULT_OWNER, ActuatorGate,
-                                        GateConfig)
-from agro_control.diagnostic_names import qualified_node_name
+from agro_common import interfaces as ifc
+from agro_common.actuator_gate import (DEFAULT_MODE_SOURCE, DEFAULT_OWNER, ActuatorGate,
+                                       GateConfig)
+from agro_common.diagnostic_names import qualified_node_name
 
 
 class GateSubscriber:

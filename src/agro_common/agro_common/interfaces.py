@@ -1,4 +1,4 @@
-"""The rclpy QoS profiles of the topic table (:mod:`agro_control.topic_names`).
+"""The rclpy QoS profiles of the topic table (:mod:`agro_common.topic_names`).
 
 And the names re-exported for the nodes.
 
@@ -8,8 +8,8 @@ the simulator a drop-in: no other node can tell which of them is running.
 from rclpy.qos import (DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy,
                        qos_profile_sensor_data)
 
-from agro_control import topic_names as names
-from agro_control.topic_names import (  # noqa: F401 - re-exported here
+from agro_common import topic_names as names
+from agro_common.topic_names import (  # noqa: F401 - re-exported here
     ACTUATOR_TOPICS, ARM_SERVICE, ATTITUDE_MARKERS_TOPIC, ATTITUDE_STATE_TOPIC, BASE_FRAME,
     CLOCK_TOPIC, CMD_VEL_TOPIC, DIAGNOSTICS_TOPIC, IMU_FRAME, IMU_RESET_EKF_SERVICE,
     IMU_RPY_TOPIC, IMU_TEMPERATURE_TOPIC, IMU_TOPIC, IMU_ZERO_GYROS_SERVICE,

@@ -18,7 +18,7 @@ from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 
-from agro_control.param_spec import ParamError
+from agro_common.param_spec import ParamError
 
 SHUTDOWN_SIGNALS = (signal.SIGINT, signal.SIGTERM)
 

@@ -3,7 +3,7 @@
 Name, type, default, range, unit and description in one place (no ROS imports).
 
 Each node keeps one table ``{name: Param(...)}`` in the package that owns it. The table is
-what the node declares (:func:`agro_control.ros_params.declare_params`), what checks every
+what the node declares (:func:`agro_common.ros_params.declare_params`), what checks every
 value at start (a one-line :class:`ParamError` naming the parameter), and what the README's
 parameter tables are made from (:func:`markdown_table`). YAML files only override.
 """

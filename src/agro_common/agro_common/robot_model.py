@@ -19,7 +19,7 @@ from typing import Any, Mapping, Optional, Sequence
 
 import numpy as np
 
-from agro_control.param_spec import Param, ParamError, validate
+from agro_common.param_spec import Param, ParamError, validate
 
 WHEEL_NAMES: tuple[str, ...] = ('front_right', 'front_left', 'rear_left', 'rear_right')
 """Wheel order everywhere: arrays, joint names, ODrive axes."""
@@ -147,7 +147,7 @@ class RobotParams:
         """Build from a flat mapping of field name to value.
 
         Each value is checked against :data:`ROBOT_PARAMS`. A missing, unknown, non-finite or
-        out-of-range value raises :class:`~agro_control.param_spec.ParamError`, one line naming
+        out-of-range value raises :class:`~agro_common.param_spec.ParamError`, one line naming
         ``robot.<name>``.
         """
         checked = validate(ROBOT_PARAMS, values, prefix=ROBOT_PREFIX)

@@ -1,4 +1,4 @@
-"""Declaring parameters on a node from :mod:`agro_control.param_spec` tables (ROS glue).
+"""Declaring parameters on a node from :mod:`agro_common.param_spec` tables (ROS glue).
 
 A node declares its own table with :func:`declare_params`, the robot's numbers with
 :func:`declare_robot_params` (values only from the robot parameter file), then calls
@@ -11,7 +11,7 @@ from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescri
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
-from agro_control.param_spec import Param, ParamError
+from agro_common.param_spec import Param, ParamError
 
 _ROS_TYPES = {
     'bool': Parameter.Type.BOOL, 'int': Parameter.Type.INTEGER,
@@ -115,12 +115,12 @@ def named_param_errors(node: Node) -> Iterator[None]:
     except ValueError as exc:
         raise ParamError(f'{node.get_name()}: {exc}') from None
 
-from agro_control.robot_model import (  # noqa: E402
+from agro_common.robot_model import (  # noqa: E402
     ROBOT_PARAMS, ROBOT_PREFIX, RobotParams)
 
 
 def declare_robot_params(node: Node) -> RobotParams:
-    """Declare :data:`~agro_control.robot_model.ROBOT_PARAMS` as ``robot.*`` on ``node``.
+    """Declare :data:`~agro_common.robot_model.ROBOT_PARAMS` as ``robot.*`` on ``node``.
 
     Return them checked, as RobotParams. Every one is required: a node started without the
     robot parameter file (``--params-file .../robot.yaml``) stops with a one-line

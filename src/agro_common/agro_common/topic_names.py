@@ -1,7 +1,7 @@
 """Every topic and service of the AGRO graph in ONE table.
 
 Name, type and QoS kind (no ROS imports, so the plain core modules and the bag tools use it
-too; the rclpy QoS profiles are derived from the kinds in :mod:`agro_control.interfaces`).
+too; the rclpy QoS profiles are derived from the kinds in :mod:`agro_common.interfaces`).
 
 Names are relative (``imu/data``), so ``--ros-args -r __ns:=/agro2`` puts a second robot on
 the same domain; ``/clock`` and ``/diagnostics`` stay global by ROS convention. Bags record

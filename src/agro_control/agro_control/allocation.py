@@ -32,7 +32,7 @@ from typing import Optional, Sequence
 import numpy as np
 
 from agro_control.kinematics import damped_allocation
-from agro_control.robot_model import RobotParams, as_array
+from agro_common.robot_model import RobotParams, as_array
 
 _MAX_ITERATIONS_PER_VARIABLE = 8
 """Active-set iterations allowed per variable before giving up (the method terminates in

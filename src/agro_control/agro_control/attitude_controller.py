@@ -39,16 +39,16 @@ from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
 from rclpy.node import Node
 from sensor_msgs.msg import Imu, JointState
 
-from agro_control import interfaces as ifc
+from agro_common import interfaces as ifc
 from agro_control.attitude_law import FreefallController
 from agro_control.markers_ros import MarkerPublisher
 from agro_control.min_time_law import MinTimeController
 from agro_control.mode_machine import ModeConfig, ModeMachine, ModeState, Transition
 from agro_control.msg_conv import JointReader, imu_finite, stamp_ns, stamp_s
-from agro_control.node_main import run_node
-from agro_control.param_spec import Param
-from agro_control.ros_params import (declare_params, declare_robot_params,
-                                     named_param_errors, refuse_undeclared)
+from agro_common.node_main import run_node
+from agro_common.param_spec import Param
+from agro_common.ros_params import (declare_params, declare_robot_params,
+                                    named_param_errors, refuse_undeclared)
 from agro_control.wheel_mode import WheelMode
 
 _ZERO4 = np.zeros(4)

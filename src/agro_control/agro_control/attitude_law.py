@@ -21,8 +21,8 @@ import numpy as np
 from agro_control.allocation import AllocationResult, TorqueAllocator
 from agro_control.kinematics import steering_from_alpha_beta, wrap_angle
 from agro_control.number_fields import NumberFields
-from agro_control.robot_model import RobotParams
-from agro_control.rotations import rpy_from_quaternion
+from agro_common.robot_model import RobotParams
+from agro_common.rotations import rpy_from_quaternion
 
 
 @dataclasses.dataclass(frozen=True)

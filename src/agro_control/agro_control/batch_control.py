@@ -22,7 +22,7 @@ import numpy as np
 
 from agro_control.attitude_law import AttitudeGains
 from agro_control.kinematics import steering_from_alpha_beta
-from agro_control.robot_model import RobotParams
+from agro_common.robot_model import RobotParams
 
 def solve_box_qp_batch(h: np.ndarray, c: np.ndarray, lo: np.ndarray, hi: np.ndarray,
                        start: Optional[np.ndarray] = None, tol: float = 1e-10,

@@ -15,7 +15,7 @@ from typing import Optional
 import numpy as np
 
 from agro_control.mode_machine import _TIME_EPS_S, ModeConfig, ModeState
-from agro_control.robot_model import STANDARD_GRAVITY_M_S2
+from agro_common.robot_model import STANDARD_GRAVITY_M_S2
 
 GROUND, FREEFALL, LANDING, FAULT = (int(s) for s in (ModeState.GROUND, ModeState.FREEFALL,
                                                      ModeState.LANDING, ModeState.FAULT))

@@ -30,7 +30,7 @@ from typing import Sequence
 
 import numpy as np
 
-from agro_control.robot_model import RobotParams, as_array
+from agro_common.robot_model import RobotParams, as_array
 
 
 def reaction_matrix(steering_rad: Sequence[float]) -> np.ndarray:

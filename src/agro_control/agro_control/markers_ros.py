@@ -58,7 +58,7 @@ class MarkerPublisher:
 
     def __init__(self, node, topic: str, robot, namespace: str, frame_id: str,
                  period_s: float, source: Optional[Callable[[], Any]] = None) -> None:
-        from agro_control.interfaces import COMMAND_QOS
+        from agro_common.interfaces import COMMAND_QOS
         self._node, self._robot, self._ns, self._frame = node, robot, namespace, frame_id
         self._pub = node.create_publisher(MarkerArray, topic, COMMAND_QOS)
         self._pose = None

@@ -76,8 +76,8 @@ from agro_control.allocation import (AllocationResult, TorqueAllocator, solve_bo
 from agro_control.attitude_law import AttitudeOutput, FreefallController, FreefallStep
 from agro_control.kinematics import (alpha_beta_from_steering, axle_directions, base_torque,
                                      flight_inertia)
-from agro_control.robot_model import RobotParams
-from agro_control.rotations import world_up_in_base
+from agro_common.robot_model import RobotParams
+from agro_common.rotations import world_up_in_base
 from agro_control.tumble_mpc import TumbleMpc
 
 

@@ -42,7 +42,7 @@ import math
 from typing import Optional, Sequence
 
 from agro_control.number_fields import NumberFields
-from agro_control.robot_model import STANDARD_GRAVITY_M_S2
+from agro_common.robot_model import STANDARD_GRAVITY_M_S2
 
 _TIME_EPS_S = 1e-9
 

@@ -30,15 +30,15 @@ from rclpy.node import Node
 from sensor_msgs.msg import Imu, JointState
 from std_srvs.srv import SetBool
 
-from agro_control import interfaces as ifc
-from agro_control.diagnostic_names import DRIVER_NODES, DriverStatusFilter
+from agro_common import interfaces as ifc
+from agro_common.diagnostic_names import DRIVER_NODES, DriverStatusFilter
 from agro_control.ground_drive import GroundDrive, GroundDriveConfig, ModeCommander, StickCheck
 from agro_control.mode_machine import ModeConfig, ModeMachine, ModeState, Transition
 from agro_control.msg_conv import JointReader, imu_finite, stamp_s
-from agro_control.node_main import run_node
-from agro_control.param_spec import Param, ParamError
-from agro_control.ros_params import (declare_params, declare_robot_params,
-                                     named_param_errors, refuse_undeclared)
+from agro_common.node_main import run_node
+from agro_common.param_spec import Param, ParamError
+from agro_common.ros_params import (declare_params, declare_robot_params,
+                                    named_param_errors, refuse_undeclared)
 
 PARAMS = {
     'freefall_threshold_m_s2': Param(3.0, '|specific force| below this counts as falling',

@@ -8,7 +8,7 @@ import numpy as np
 from builtin_interfaces.msg import Time
 from agro_msgs.msg import SteeringCommand, WheelCommand
 
-from agro_control.robot_model import WHEEL_NAMES
+from agro_common.robot_model import WHEEL_NAMES
 
 
 def stamp_ns(stamp) -> int:

@@ -17,8 +17,8 @@ from typing import Sequence
 
 import numpy as np
 
-from agro_control.robot_model import WHEEL_NAMES, RobotParams
-from agro_control.rotations import quat_from_euler, quat_multiply, rotate
+from agro_common.robot_model import WHEEL_NAMES, RobotParams
+from agro_common.rotations import quat_from_euler, quat_multiply, rotate
 
 
 @dataclasses.dataclass(frozen=True)

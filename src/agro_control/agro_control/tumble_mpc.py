@@ -40,8 +40,8 @@ import numba
 import numpy as np
 
 from agro_control.kinematics import alpha_beta_from_steering, axle_directions, flight_inertia
-from agro_control.robot_model import RobotParams
-from agro_control.rotations import world_up_in_base
+from agro_common.robot_model import RobotParams
+from agro_common.rotations import world_up_in_base
 
 
 def _jit(fn):

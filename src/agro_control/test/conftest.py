@@ -9,8 +9,8 @@ from typing import Callable, Iterator
 import pytest
 
 from agro_bringup.param_files import node_values, robot_params
-from agro_control import spinning
-from agro_control.robot_model import RobotParams
+from agro_common import spinning
+from agro_common.robot_model import RobotParams
 
 
 @pytest.fixture(scope='session')

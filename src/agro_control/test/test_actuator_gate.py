@@ -1,8 +1,8 @@
 """The arming gate's decisions (core, no ROS) and its one constant against agro_msgs."""
 import pytest
-from agro_control.actuator_gate import MODE_FAULT, ActuatorGate, GateConfig
-from agro_control.diagnostic_names import (DriverStatusFilter, node_of_status,
-                                           qualified_node_name, status_name)
+from agro_common.actuator_gate import MODE_FAULT, ActuatorGate, GateConfig
+from agro_common.diagnostic_names import (DriverStatusFilter, node_of_status,
+                                          qualified_node_name, status_name)
 
 
 def gate() -> ActuatorGate:

@@ -7,7 +7,7 @@ import pytest
 from agro_control.allocation import TorqueAllocator
 from agro_control.attitude_law import AttitudeGains, AttitudeLaw
 from agro_control.kinematics import steering_from_alpha_beta
-from agro_control.rotations import euler_from_quat, quat_from_euler, rpy_from_quaternion
+from agro_common.rotations import euler_from_quat, quat_from_euler, rpy_from_quaternion
 
 
 @pytest.fixture

@@ -8,7 +8,7 @@ import pytest
 from agro_control.allocation import solve_box_qp
 from agro_control.attitude_law import FreefallController
 from agro_control.batch_control import BatchFreefallController, solve_box_qp_batch
-from agro_control.rotations import quat_from_euler
+from agro_common.rotations import quat_from_euler
 
 
 def test_batch_qp_matches_the_active_set_method():

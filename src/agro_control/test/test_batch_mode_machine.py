@@ -9,7 +9,7 @@ import pytest
 
 from agro_control.batch_mode_machine import BatchModeMachine
 from agro_control.mode_machine import ModeConfig, ModeMachine
-from agro_control.robot_model import STANDARD_GRAVITY_M_S2 as G
+from agro_common.robot_model import STANDARD_GRAVITY_M_S2 as G
 
 
 def _streams(rng, n, samples, dt):

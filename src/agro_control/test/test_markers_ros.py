@@ -5,7 +5,7 @@ from visualization_msgs.msg import Marker
 
 from agro_control.markers_ros import robot_marker_array
 from agro_control.robot_shapes import robot_shapes
-from agro_control.rotations import quat_from_euler
+from agro_common.rotations import quat_from_euler
 
 
 def test_marker_array_poses_every_shape(params):

@@ -5,7 +5,7 @@ import math
 import pytest
 
 from agro_control.mode_machine import ModeConfig, ModeMachine, ModeState
-from agro_control.robot_model import STANDARD_GRAVITY_M_S2 as G
+from agro_common.robot_model import STANDARD_GRAVITY_M_S2 as G
 
 REST = (0.0, 0.0, G)
 FALL = (0.0, 0.0, 0.1)

@@ -4,7 +4,7 @@ import math
 import numpy as np
 
 from agro_control.msg_conv import JointReader
-from agro_control.robot_model import WHEEL_NAMES
+from agro_common.robot_model import WHEEL_NAMES
 
 
 def test_two_boards_each_sending_two_wheels_give_all_four_in_wheel_order():

@@ -10,8 +10,8 @@ import math
 import pytest
 from rclpy.parameter import Parameter
 
-from agro_control import interfaces as ifc
-from agro_control.robot_model import STANDARD_GRAVITY_M_S2 as G
+from agro_common import interfaces as ifc
+from agro_common.robot_model import STANDARD_GRAVITY_M_S2 as G
 from agro_bringup.param_files import robot_overrides
 
 ROBOT_FILE = robot_overrides()
@@ -427,7 +427,7 @@ def test_attitude_markers_draw_what_the_controller_believes(graph, params):
     import numpy as np
     from sensor_msgs.msg import JointState
     from visualization_msgs.msg import MarkerArray
-    from agro_control.robot_model import WHEEL_NAMES
+    from agro_common.robot_model import WHEEL_NAMES
     from agro_control.robot_shapes import robot_shapes
     graph.start(armed=False)
     probe = graph.probe
@@ -501,7 +501,7 @@ def test_parameters_are_declared_with_descriptions_ranges_and_defaults(graph):
 def test_bad_parameters_are_refused_with_one_line(ros, node, params, words):
     from agro_control.attitude_controller import AttitudeController
     from agro_control.mode_manager import ModeManager
-    from agro_control.param_spec import ParamError
+    from agro_common.param_spec import ParamError
     cls = AttitudeController if node == 'controller' else ModeManager
     with pytest.raises(ParamError) as err:
         cls(context=ros.context, parameter_overrides=ROBOT_FILE + [Parameter(k, value=v)

@@ -3,8 +3,8 @@ import math
 
 import pytest
 import rclpy
-from agro_control.param_spec import Param, ParamError, markdown_table, validate
-from agro_control.ros_params import declare_params, refuse_undeclared
+from agro_common.param_spec import Param, ParamError, markdown_table, validate
+from agro_common.ros_params import declare_params, refuse_undeclared
 from rclpy.context import Context
 from rclpy.node import Node
 

@@ -4,9 +4,9 @@ import math
 import numpy as np
 import pytest
 
-from agro_control.robot_model import WHEEL_NAMES
+from agro_common.robot_model import WHEEL_NAMES
 from agro_control.robot_shapes import box_corners, cylinder_rims, robot_shapes
-from agro_control.rotations import quat_from_euler, rotate
+from agro_common.rotations import quat_from_euler, rotate
 
 
 def _wheels(shapes):

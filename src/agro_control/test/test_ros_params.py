@@ -6,8 +6,8 @@ robot parameter file.
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
-from agro_control.param_spec import Param
-from agro_control.ros_params import declare_params
+from agro_common.param_spec import Param
+from agro_common.ros_params import declare_params
 
 SPECS = {'kp_roll_nm_rad': Param(75.0, 'roll gain', 'N m/rad', 0.0, 1e4),
          'gains': Param([1.0, 2.0], 'two gains', '', 0.0, 10.0, length=2)}
@@ -30,9 +30,9 @@ import math  # noqa: E402
 
 import pytest  # noqa: E402
 
-from agro_control.param_spec import ParamError  # noqa: E402
-from agro_control.robot_model import ROBOT_PARAMS, RobotParams  # noqa: E402
-from agro_control.ros_params import declare_robot_params  # noqa: E402
+from agro_common.param_spec import ParamError  # noqa: E402
+from agro_common.robot_model import ROBOT_PARAMS, RobotParams  # noqa: E402
+from agro_common.ros_params import declare_robot_params  # noqa: E402
 
 
 def _robot_file_overrides():

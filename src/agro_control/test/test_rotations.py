@@ -1,4 +1,4 @@
-"""agro_control.rotations, the one quaternion module.
+"""agro_common.rotations, the one quaternion module.
 
 The scalar (x, y, z, w) tuple functions agree with the array ones, and the only order
 conversion is explicit in its name.
@@ -11,7 +11,7 @@ import random
 import numpy as np
 import pytest
 
-from agro_control import rotations as rot
+from agro_common import rotations as rot
 
 
 def _random_rpy(rng):

@@ -4,8 +4,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from agro_control import servo_model
-from agro_control.servo_model import ServoLimits, ServoModel
+from agro_common import servo_model
+from agro_common.servo_model import ServoLimits, ServoModel
 
 LIMITS = ServoLimits(rate_limit_rad_s=5.0, accel_limit_rad_s2=200.0, min_rad=-1.5,
                      max_rad=1.5, position_gain_1_s=200.0)

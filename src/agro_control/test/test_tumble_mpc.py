@@ -6,7 +6,7 @@ import pytest
 
 from agro_control.min_time_law import MinTimeController, flown_by_mpc
 from agro_bringup.param_files import robot_params
-from agro_control.rotations import quat_from_euler
+from agro_common.rotations import quat_from_euler
 from agro_control.tumble_mpc import MpcSettings, TumbleMpc
 
 ROBOT = robot_params()

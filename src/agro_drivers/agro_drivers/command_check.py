@@ -42,7 +42,7 @@ _GATE_KINDS = (('no /mode', NO_MODE), ('/mode stale', MODE_STALE),
 
 
 def gate_kind(why_disabled: str) -> str:
-    """Return the refusal kind of an :class:`agro_control.actuator_gate.ActuatorGate` reason."""
+    """Return the refusal kind of an :class:`agro_common.actuator_gate.ActuatorGate` reason."""
     for prefix, kind in _GATE_KINDS:
         if why_disabled.startswith(prefix):
             return kind

@@ -1,6 +1,6 @@
 """ROS glue of the actuator drivers' command checks.
 
-The arming gate (:class:`agro_control.gate_ros.GateSubscriber`), the refusal
+The arming gate (:class:`agro_common.gate_ros.GateSubscriber`), the refusal
 counts of :mod:`agro_drivers.command_check`, the log lines and the ``commands``
 status on ``/diagnostics``.
 """
@@ -9,9 +9,9 @@ from __future__ import annotations
 import time
 from typing import Any, Callable, Optional
 
-from agro_control import diagnostic_names
-from agro_control.gate_ros import GateSubscriber
-from agro_control.interfaces import COMMAND_QOS, DIAGNOSTICS_TOPIC
+from agro_common import diagnostic_names
+from agro_common.gate_ros import GateSubscriber
+from agro_common.interfaces import COMMAND_QOS, DIAGNOSTICS_TOPIC
 from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.node import Node
 
@@ -24,7 +24,7 @@ class CommandGate:
     Commands are obeyed only while a fresh ``/mode`` (judged on the driver's monotonic
     clock) from ``mode_manager`` says armed and not FAULT, no foreign node publishes
     ``/mode`` or ``command_topic``, and the command carries the live ``/mode`` session
-    (:mod:`agro_control.actuator_gate`). The first refusal of each kind is logged; every
+    (:mod:`agro_common.actuator_gate`). The first refusal of each kind is logged; every
     refusal is counted in the ``/ns/node: commands`` status (WARN after refusals that
     point at a fault in the graph, see :data:`agro_drivers.command_check.WARN_KINDS`).
 

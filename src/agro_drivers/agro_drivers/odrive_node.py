@@ -20,14 +20,14 @@ from __future__ import annotations
 import math
 from typing import Any, Optional
 
-from agro_control.diagnostic_names import hardware_id
-from agro_control.interfaces import (COMMAND_QOS, SENSOR_QOS,
-                                     WHEEL_COMMAND_TOPIC, WHEEL_STATE_TOPIC)
-from agro_control.node_main import run_node
-from agro_control.param_spec import Param, ParamError
-from agro_control.robot_model import WHEEL_NAMES
-from agro_control.ros_params import (declare_params, declare_robot_params,
-                                     named_param_errors, refuse_undeclared)
+from agro_common.diagnostic_names import hardware_id
+from agro_common.interfaces import (COMMAND_QOS, SENSOR_QOS,
+                                    WHEEL_COMMAND_TOPIC, WHEEL_STATE_TOPIC)
+from agro_common.node_main import run_node
+from agro_common.param_spec import Param, ParamError
+from agro_common.robot_model import WHEEL_NAMES
+from agro_common.ros_params import (declare_params, declare_robot_params,
+                                    named_param_errors, refuse_undeclared)
 from agro_msgs.msg import WheelCommand
 from rclpy.node import Node
 from sensor_msgs.msg import JointState

@@ -10,10 +10,10 @@ from __future__ import annotations
 
 from typing import Any, Optional
 
-from agro_control.interfaces import ARM_SERVICE, CMD_VEL_TOPIC, COMMAND_QOS
-from agro_control.node_main import run_node
-from agro_control.param_spec import Param, ParamError
-from agro_control.ros_params import declare_params, refuse_undeclared
+from agro_common.interfaces import ARM_SERVICE, CMD_VEL_TOPIC, COMMAND_QOS
+from agro_common.node_main import run_node
+from agro_common.param_spec import Param, ParamError
+from agro_common.ros_params import declare_params, refuse_undeclared
 from geometry_msgs.msg import Twist
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node

@@ -4,8 +4,8 @@ from __future__ import annotations
 import queue
 from typing import Any, Callable, Iterable, Mapping, Optional, Sequence
 
-from agro_control import diagnostic_names
-from agro_control.interfaces import COMMAND_QOS, DIAGNOSTICS_TOPIC
+from agro_common import diagnostic_names
+from agro_common.interfaces import COMMAND_QOS, DIAGNOSTICS_TOPIC
 from agro_drivers.serial_link import StoppableThread
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
@@ -65,7 +65,7 @@ def status(node: Node, hardware_id: str, level: bytes, message: str,
            ) -> DiagnosticStatus:
     """Return one DiagnosticStatus named ``/ns/node: task``.
 
-    The naming of :mod:`agro_control.diagnostic_names`, the one the mode manager matches
+    The naming of :mod:`agro_common.diagnostic_names`, the one the mode manager matches
     driver faults on.
     """
     name = diagnostic_names.status_name(node.get_fully_qualified_name(), task)
@@ -135,7 +135,7 @@ class LinkDiagnostics:
     """A driver's ``/diagnostics``.
 
     One status ``/ns/node: link``, hardware_id ``<kind>@<port>``
-    (:mod:`agro_control.diagnostic_names`), with the port's own keys. ``report()``
+    (:mod:`agro_common.diagnostic_names`), with the port's own keys. ``report()``
     gives the level, message and the driver's values; while the port is closed the
     level is ERROR whatever it says.
 

@@ -11,7 +11,7 @@ CommandGate`: a fresh armed, not-FAULT ``/mode`` from ``mode_manager``, the comm
 hold their last targets.
 
 ``/steering/state`` is an *estimate*, not a measurement (neither the Maestro's Set Target
-nor the servo reports a position): the servo model of :mod:`agro_control.servo_model`, the
+nor the servo reports a position): the servo model of :mod:`agro_common.servo_model`, the
 one the simulator moves its servos with, run from the targets sent, with the rate and
 acceleration limits and the steering range of the robot parameters. It starts once the
 first target is sent, from 0 rad (the servos are assumed centred at start).
@@ -22,15 +22,15 @@ import math
 import time
 from typing import Any, Optional
 
-from agro_control import servo_model
-from agro_control.diagnostic_names import hardware_id
-from agro_control.interfaces import (COMMAND_QOS, SENSOR_QOS,
-                                     STEERING_COMMAND_TOPIC, STEERING_STATE_TOPIC)
-from agro_control.node_main import run_node
-from agro_control.param_spec import Param, ParamError
-from agro_control.robot_model import WHEEL_NAMES
-from agro_control.ros_params import (declare_params, declare_robot_params,
-                                     named_param_errors, refuse_undeclared)
+from agro_common import servo_model
+from agro_common.diagnostic_names import hardware_id
+from agro_common.interfaces import (COMMAND_QOS, SENSOR_QOS,
+                                    STEERING_COMMAND_TOPIC, STEERING_STATE_TOPIC)
+from agro_common.node_main import run_node
+from agro_common.param_spec import Param, ParamError
+from agro_common.robot_model import WHEEL_NAMES
+from agro_common.ros_params import (declare_params, declare_robot_params,
+                                    named_param_errors, refuse_undeclared)
 from agro_msgs.msg import SteeringCommand
 import numpy as np
 from rclpy.node import Node

@@ -27,7 +27,7 @@ The orientation is converted by quaternion products, q_enu_imu = Qz90 * Qx * q_n
 Qx^-1 * q_mount^-1 (Qx = 180 deg about x, Qz90 = +90 deg about z), never by swapping
 components (the ENU component swap of the public ROS driver gives another attitude;
 ros-drivers/um7 issue #13 / PR #22). Quaternions are (x, y, z, w) tuples of
-:mod:`agro_control.rotations`.
+:mod:`agro_common.rotations`.
 """
 from __future__ import annotations
 
@@ -36,7 +36,7 @@ import math
 import struct
 from typing import Optional, Sequence
 
-from agro_control import rotations as rot
+from agro_common import rotations as rot
 from agro_drivers.byte_stream import ByteStreamParser
 
 # --- framing (DS p31-34) -------------------------------------------------------------------
@@ -438,7 +438,7 @@ def firmware_revision(packet: Um7Packet) -> Optional[str]:
     return packet.data.decode('ascii', errors='replace')
 
 
-# --- frame conversion (pure math; quaternions (x, y, z, w), agro_control.rotations) -------
+# --- frame conversion (pure math; quaternions (x, y, z, w), agro_common.rotations) -------
 Quat = rot.QuatXyzw
 Vec3 = rot.Vec3
 

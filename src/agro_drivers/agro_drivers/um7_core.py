@@ -12,7 +12,7 @@ import dataclasses
 import math
 from typing import Optional, Sequence
 
-from agro_control.robot_model import STANDARD_GRAVITY_M_S2
+from agro_common.robot_model import STANDARD_GRAVITY_M_S2
 
 from agro_drivers import um7_codec as codec
 from agro_drivers.log_events import Event, RateLimit

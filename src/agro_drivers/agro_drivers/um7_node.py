@@ -13,13 +13,13 @@ import math
 from typing import Any, Optional
 
 import numpy as np
-from agro_control.interfaces import (IMU_FRAME, IMU_RESET_EKF_SERVICE,
-                                     IMU_RPY_TOPIC, IMU_TEMPERATURE_TOPIC, IMU_TOPIC,
-                                     IMU_ZERO_GYROS_SERVICE, SENSOR_QOS)
-from agro_control.node_main import run_node
-from agro_control.param_spec import Param, ParamError
-from agro_control.robot_model import STANDARD_GRAVITY_M_S2
-from agro_control.ros_params import declare_params, named_param_errors, refuse_undeclared
+from agro_common.interfaces import (IMU_FRAME, IMU_RESET_EKF_SERVICE,
+                                    IMU_RPY_TOPIC, IMU_TEMPERATURE_TOPIC, IMU_TOPIC,
+                                    IMU_ZERO_GYROS_SERVICE, SENSOR_QOS)
+from agro_common.node_main import run_node
+from agro_common.param_spec import Param, ParamError
+from agro_common.robot_model import STANDARD_GRAVITY_M_S2
+from agro_common.ros_params import declare_params, named_param_errors, refuse_undeclared
 from geometry_msgs.msg import Vector3Stamped
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node

@@ -16,7 +16,7 @@ import tty
 from pathlib import Path
 from typing import Any, Callable, Optional
 
-from agro_control import spinning
+from agro_common import spinning
 import pytest
 import rclpy
 from rclpy.context import Context
@@ -228,7 +228,7 @@ def refused(ros):
     ``match``, one line led by the node's name.
     """
     from agro_bringup.param_files import robot_overrides
-    from agro_control.param_spec import ParamError
+    from agro_common.param_spec import ParamError
     from rclpy.parameter import Parameter
 
     def check(node_class: Any, overrides: dict[str, Any], match: str, node_name: str,
@@ -498,8 +498,8 @@ class ActuatorGraph:
     """
 
     def __init__(self, ros: RosHarness) -> None:
-        from agro_control.interfaces import (COMMAND_QOS, LATCHED_QOS, MODE_TOPIC,
-                                             STEERING_COMMAND_TOPIC, WHEEL_COMMAND_TOPIC)
+        from agro_common.interfaces import (COMMAND_QOS, LATCHED_QOS, MODE_TOPIC,
+                                            STEERING_COMMAND_TOPIC, WHEEL_COMMAND_TOPIC)
         from agro_msgs.msg import Mode, SteeringCommand, WheelCommand
         self._ros = ros
         self._Mode = Mode

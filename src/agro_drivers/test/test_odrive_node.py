@@ -11,10 +11,10 @@ import signal
 import subprocess
 import sys
 
-from agro_control.interfaces import (COMMAND_QOS, DIAGNOSTICS_TOPIC, SENSOR_QOS,
-                                     WHEEL_COMMAND_TOPIC, WHEEL_STATE_TOPIC)
+from agro_common.interfaces import (COMMAND_QOS, DIAGNOSTICS_TOPIC, SENSOR_QOS,
+                                    WHEEL_COMMAND_TOPIC, WHEEL_STATE_TOPIC)
 from agro_bringup.param_files import config_path, robot_overrides
-from agro_control.param_spec import markdown_table
+from agro_common.param_spec import markdown_table
 from agro_msgs.msg import Mode, WheelCommand
 from diagnostic_msgs.msg import DiagnosticArray
 import pytest

@@ -77,6 +77,6 @@ def test_odrive_boards_cover_all_wheels_once():
 
 @pytest.mark.parametrize('section', sorted(TABLES))
 def test_readme_table_is_the_params_table(section):
-    from agro_control.param_spec import markdown_table
+    from agro_common.param_spec import markdown_table
     readme = (Path(__file__).resolve().parents[1] / 'README.md').read_text()
     assert markdown_table(TABLES[section]) in readme

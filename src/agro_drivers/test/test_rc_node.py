@@ -1,7 +1,7 @@
 """rc_bridge against an SBUS source on a pty and a fake arm service."""
 from __future__ import annotations
 
-from agro_control.interfaces import ARM_SERVICE, CMD_VEL_TOPIC, COMMAND_QOS
+from agro_common.interfaces import ARM_SERVICE, CMD_VEL_TOPIC, COMMAND_QOS
 from geometry_msgs.msg import Twist
 import pytest
 from rclpy.parameter import Parameter

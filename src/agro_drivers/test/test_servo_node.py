@@ -8,10 +8,10 @@ from __future__ import annotations
 import math
 import os
 
-from agro_control.interfaces import (COMMAND_QOS, DIAGNOSTICS_TOPIC, SENSOR_QOS,
-                                     STEERING_COMMAND_TOPIC, STEERING_STATE_TOPIC)
+from agro_common.interfaces import (COMMAND_QOS, DIAGNOSTICS_TOPIC, SENSOR_QOS,
+                                    STEERING_COMMAND_TOPIC, STEERING_STATE_TOPIC)
 from agro_bringup.param_files import robot_overrides, robot_params
-from agro_control.param_spec import markdown_table
+from agro_common.param_spec import markdown_table
 from agro_msgs.msg import Mode, SteeringCommand
 from diagnostic_msgs.msg import DiagnosticArray
 import numpy as np

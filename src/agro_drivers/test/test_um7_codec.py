@@ -8,7 +8,7 @@ import struct
 from hypothesis import assume, example, given, settings, strategies as st
 import pytest
 
-from agro_control import rotations as rot
+from agro_common import rotations as rot
 
 from agro_drivers import um7_codec as codec
 

@@ -7,9 +7,9 @@ from __future__ import annotations
 
 import math
 
-from agro_control.interfaces import (DIAGNOSTICS_TOPIC, IMU_RESET_EKF_SERVICE, IMU_RPY_TOPIC,
-                                     IMU_TEMPERATURE_TOPIC, IMU_TOPIC, IMU_ZERO_GYROS_SERVICE,
-                                     COMMAND_QOS, SENSOR_QOS)
+from agro_common.interfaces import (DIAGNOSTICS_TOPIC, IMU_RESET_EKF_SERVICE, IMU_RPY_TOPIC,
+                                    IMU_TEMPERATURE_TOPIC, IMU_TOPIC, IMU_ZERO_GYROS_SERVICE,
+                                    COMMAND_QOS, SENSOR_QOS)
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import Vector3Stamped
 import pytest
@@ -17,8 +17,8 @@ from rclpy.parameter import Parameter
 from sensor_msgs.msg import Imu, Temperature
 from std_srvs.srv import Trigger
 
-from agro_control import rotations as rot
-from agro_control.param_spec import ParamError
+from agro_common import rotations as rot
+from agro_common.param_spec import ParamError
 
 from agro_drivers import um7_codec as codec
 from agro_drivers.um7_node import Um7Driver

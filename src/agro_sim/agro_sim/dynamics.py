@@ -32,8 +32,8 @@ import numpy as np
 
 from agro_control.number_fields import NumberFields
 from agro_control.wheel_mode import WheelMode
-from agro_control.robot_model import RobotParams, STANDARD_GRAVITY_M_S2
-from agro_control.rotations import quat_multiply, quat_to_matrix
+from agro_common.robot_model import RobotParams, STANDARD_GRAVITY_M_S2
+from agro_common.rotations import quat_multiply, quat_to_matrix
 from agro_sim.terrain import Terrain
 
 PAD_NEWTON_STEPS = 4   # tyre/foam split of a wheel's penetration into the pad (fixed count)
@@ -314,10 +314,10 @@ class Dynamics:
                            target: np.ndarray, dt_s: float) -> np.ndarray:
         """Steering acceleration [rad/s^2] of a hobby servo tracking ``target``.
 
-        The law of :mod:`agro_control.servo_model`, the one the servo driver's estimate
+        The law of :mod:`agro_common.servo_model`, the one the servo driver's estimate
         runs.
         """
-        from agro_control import servo_model
+        from agro_common import servo_model
         limits = servo_model.ServoLimits.from_robot(self.robot,
                                                     self.contact.servo_position_gain_1_s)
         return servo_model.acceleration(limits, delta, delta_dot, target, dt_s)

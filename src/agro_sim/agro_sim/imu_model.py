@@ -19,7 +19,7 @@ from typing import Deque, Optional
 
 import numpy as np
 
-from agro_control.rotations import quat_multiply
+from agro_common.rotations import quat_multiply
 
 
 @dataclasses.dataclass(frozen=True)

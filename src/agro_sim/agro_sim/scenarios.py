@@ -23,8 +23,8 @@ from typing import Any, Callable, Mapping, Optional
 import numpy as np
 
 from agro_control.kinematics import steering_from_alpha_beta
-from agro_control.robot_model import STANDARD_GRAVITY_M_S2
-from agro_control.rotations import quat_from_euler, quat_multiply
+from agro_common.robot_model import STANDARD_GRAVITY_M_S2
+from agro_common.rotations import quat_from_euler, quat_multiply
 
 FREEFALL_ALPHA_RAD = math.pi / 4
 """The steering alpha a robot is held at before release: the paper's isotropic

@@ -7,7 +7,7 @@ truth (``/sim/odom``, ``/sim/touchdown``, and ``/sim/markers``: the robot's shap
 ``odom`` for Foxglove and RViz, 30 Hz of wall time while someone subscribes).
 
 Like the real actuators it obeys wheel and steering commands only through the actuator
-gate (:class:`agro_control.gate_ros.GateSubscriber`, on sim time): while a fresh ``/mode``
+gate (:class:`agro_common.gate_ros.GateSubscriber`, on sim time): while a fresh ``/mode``
 says armed and not FAULT, only from ``attitude_controller`` and only with the session of
 that ``/mode``. Otherwise the wheels get zero torque and the steering holds.
 
@@ -50,15 +50,15 @@ from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import Imu, JointState
 from std_srvs.srv import Trigger
 
-from agro_control import interfaces as io
-from agro_control.diagnostic_names import COMMANDS_TASK, status_name
-from agro_control.gate_ros import GateSubscriber
+from agro_common import interfaces as io
+from agro_common.diagnostic_names import COMMANDS_TASK, status_name
+from agro_common.gate_ros import GateSubscriber
 from agro_control.markers_ros import MarkerPublisher
 from agro_control.msg_conv import stamp_ns, stamp_s, time_from_ns
-from agro_control.node_main import run_node
-from agro_control.param_spec import ParamError, markdown_table
-from agro_control.robot_model import WHEEL_NAMES
-from agro_control.ros_params import declare_params, declare_robot_params, \
+from agro_common.node_main import run_node
+from agro_common.param_spec import ParamError, markdown_table
+from agro_common.robot_model import WHEEL_NAMES
+from agro_common.ros_params import declare_params, declare_robot_params, \
     refuse_undeclared
 from agro_msgs.msg import Mode, SteeringCommand, Touchdown, WheelCommand
 from agro_sim.dynamics import ContactParams

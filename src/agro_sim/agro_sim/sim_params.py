@@ -7,7 +7,7 @@ override them.
 """
 from __future__ import annotations
 
-from agro_control.param_spec import Param, defaults
+from agro_common.param_spec import Param, defaults
 from agro_sim.scenarios import scenario_names
 
 PARAMS: dict[str, Param] = {

@@ -17,8 +17,8 @@ from typing import Optional, Sequence
 
 import numpy as np
 
-from agro_control.robot_model import RobotParams, STANDARD_GRAVITY_M_S2, WHEEL_NAMES
-from agro_control.rotations import euler_from_quat, quat_from_euler
+from agro_common.robot_model import RobotParams, STANDARD_GRAVITY_M_S2, WHEEL_NAMES
+from agro_common.rotations import euler_from_quat, quat_from_euler
 from agro_sim import kernel as K
 from agro_sim.dynamics import (ContactParams, Dynamics, Kinematics, MODE_TORQUE, PAD_NEWTON_STEPS,
                                State, to_base, to_world)

@@ -9,9 +9,9 @@ import math
 import numpy as np
 import pytest
 
-from agro_control.robot_model import STANDARD_GRAVITY_M_S2
+from agro_common.robot_model import STANDARD_GRAVITY_M_S2
 from agro_bringup.param_files import robot_params
-from agro_control.rotations import euler_from_quat
+from agro_common.rotations import euler_from_quat
 from agro_sim.dynamics import MODE_TORQUE, MODE_VELOCITY
 from agro_sim.scenarios import FREEFALL_STEERING_RAD, get_scenario
 from agro_sim.simulation import Simulation

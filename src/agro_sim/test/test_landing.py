@@ -8,7 +8,7 @@ import dataclasses
 import numpy as np
 import pytest
 
-from agro_control.robot_model import STANDARD_GRAVITY_M_S2
+from agro_common.robot_model import STANDARD_GRAVITY_M_S2
 from agro_bringup.param_files import robot_params
 from agro_sim.dynamics import MODE_TORQUE, MODE_VELOCITY
 from agro_sim.imu_model import ImuModel, ImuNoise

@@ -9,9 +9,9 @@ import math
 import numpy as np
 import pytest
 
-from agro_control.robot_model import STANDARD_GRAVITY_M_S2
+from agro_common.robot_model import STANDARD_GRAVITY_M_S2
 from agro_bringup.param_files import node_values, robot_params
-from agro_control.rotations import euler_from_quat, quat_conjugate, quat_multiply, \
+from agro_common.rotations import euler_from_quat, quat_conjugate, quat_multiply, \
     quat_to_matrix
 from agro_sim import scenarios
 from agro_sim.scenarios import (FREEFALL_ALPHA_RAD, OVERRIDES, TOP_SPEED_M_S, HandSwing,

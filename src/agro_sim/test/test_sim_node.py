@@ -21,10 +21,10 @@ from sensor_msgs.msg import Imu, JointState
 from std_srvs.srv import Trigger
 
 from agro_bringup.param_files import config_path, robot_overrides
-from agro_control import interfaces as io, spinning
+from agro_common import interfaces as io, spinning
 from agro_control.msg_conv import stamp_s
-from agro_control.param_spec import ParamError
-from agro_control.robot_model import WHEEL_NAMES
+from agro_common.param_spec import ParamError
+from agro_common.robot_model import WHEEL_NAMES
 from agro_msgs.msg import Mode, SteeringCommand, Touchdown, WheelCommand
 from agro_sim.scenarios import FREEFALL_STEERING_RAD, OVERRIDES
 from agro_sim.sim_node import PACER_THREAD, SimNode
