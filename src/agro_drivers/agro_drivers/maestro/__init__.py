@@ -1,0 +1,1 @@
+"""Pololu Maestro steering servos: Set Target codec, the servo_driver node."""
