@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""Throughput of the UM7 stream parser (agro_drivers.um7_codec).
+"""Throughput of the UM7 stream parser (agro_drivers.um7.codec).
 
 Builds a long byte stream of realistic UM7 broadcasts, one sample = a batch of all
 processed data (12 registers from 97, 55 bytes), a quaternion batch (3 registers from 109,
@@ -34,8 +34,8 @@ from typing import Callable
 
 from agro_common import rotations as rot
 
-from agro_drivers import um7_codec as codec
-from agro_drivers.um7_core import AccelUnitCheck, Um7Core
+from agro_drivers.um7 import codec
+from agro_drivers.um7.core import AccelUnitCheck, Um7Core
 
 SENSOR_MAX_RATE_HZ = codec.MAX_RATE_HZ   # COM_RATES fields are uint8 Hz (DS p52)
 PACKETS_PER_SAMPLE = 3

@@ -49,15 +49,15 @@ _CONTROL = (
 )
 _SIM = NodeSpec('sim', 'agro_sim', 'sim', 'agro_sim.sim_node:SimNode', ('robot.yaml', 'sim.yaml'))
 _DRIVERS = (
-    NodeSpec('um7_driver', 'agro_drivers', 'um7_driver', 'agro_drivers.um7_node:Um7Driver',
+    NodeSpec('um7_driver', 'agro_drivers', 'um7_driver', 'agro_drivers.um7.node:Um7Driver',
              ('drivers.yaml',)),
     NodeSpec('odrive_front', 'agro_drivers', 'odrive_driver',
-             'agro_drivers.odrive_node:OdriveDriver', ('robot.yaml', 'drivers.yaml')),
+             'agro_drivers.odrive.node:OdriveDriver', ('robot.yaml', 'drivers.yaml')),
     NodeSpec('odrive_rear', 'agro_drivers', 'odrive_driver',
-             'agro_drivers.odrive_node:OdriveDriver', ('robot.yaml', 'drivers.yaml')),
+             'agro_drivers.odrive.node:OdriveDriver', ('robot.yaml', 'drivers.yaml')),
     NodeSpec('servo_driver', 'agro_drivers', 'servo_driver',
-             'agro_drivers.servo_node:ServoDriver', ('robot.yaml', 'drivers.yaml')),
-    NodeSpec('rc_bridge', 'agro_drivers', 'rc_bridge', 'agro_drivers.rc_node:RcBridge',
+             'agro_drivers.maestro.node:ServoDriver', ('robot.yaml', 'drivers.yaml')),
+    NodeSpec('rc_bridge', 'agro_drivers', 'rc_bridge', 'agro_drivers.sbus.node:RcBridge',
              ('drivers.yaml',)),
 )
 _RECORDER = NodeSpec('recorder', 'agro_bringup', 'recorder',

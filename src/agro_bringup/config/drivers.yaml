@@ -15,7 +15,7 @@
 /**/odrive_front:
   ros__parameters:
     # robot-specific values only; every default, range and unit: the PARAMS table in
-    # agro_drivers/odrive_node.py (README "odrive_driver"). Torque and speed clamps:
+    # agro_drivers/odrive/node.py (README "odrive_driver"). Torque and speed clamps:
     # robot.motor_torque_limit_nm and robot.motor_no_load_speed_rad_s from robot.yaml
     # (the launch files load it before this file).
     port: /dev/ttyACM1
@@ -30,7 +30,7 @@
 
 /**/servo_driver:
   ros__parameters:
-    # robot-specific values only; defaults and ranges: PARAMS in agro_drivers/servo_node.py.
+    # robot-specific values only; defaults and ranges: PARAMS in agro_drivers/maestro/node.py.
     # steering/state is the servo model's estimate (robot.steering_* limits).
     port: /dev/ttyACM0                  # Maestro Command Port ("USB Dual Port" mode)
     channels: [0, 1, 2, 3]              # front_right, front_left, rear_left, rear_right

@@ -242,7 +242,7 @@ def refused(ros):
     return check
 
 
-# --- independent UM7 device side (does not use agro_drivers.um7_codec) -----------------------
+# --- independent UM7 device side (does not use agro_drivers.um7.codec) -----------------------
 def um7_packet(address: int, data: bytes = b'', batch: Optional[bool] = None,
                cf: bool = False) -> bytes:
     """Build a UM7 packet from the datasheet layout (DS p31-34), for emulators."""
@@ -452,7 +452,7 @@ def odrive_factory(pty_factory):
     return make
 
 
-# --- SBUS source (independent of agro_drivers.sbus_codec) ----------------------------------
+# --- SBUS source (independent of agro_drivers.sbus.codec) ----------------------------------
 def sbus_frame(channels, flags: int = 0) -> bytes:
     """25 bytes: 0x0F, 16 x 11 bits LSB first, flags, 0x00 (bolderflight/sbus)."""
     bits = 0

@@ -14,7 +14,7 @@ import time
 
 import pytest
 
-MODULES = {'um7_driver': 'agro_drivers.um7_node', 'rc_bridge': 'agro_drivers.rc_node'}
+MODULES = {'um7_driver': 'agro_drivers.um7.node', 'rc_bridge': 'agro_drivers.sbus.node'}
 
 
 def _run(module, *ros_args):

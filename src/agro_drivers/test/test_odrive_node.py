@@ -21,8 +21,9 @@ import pytest
 from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState
 
-from agro_drivers import command_check, odrive_codec as codec
-from agro_drivers.odrive_node import OdriveDriver, PARAMS
+from agro_drivers import command_check
+from agro_drivers.odrive import codec
+from agro_drivers.odrive.node import OdriveDriver, PARAMS
 
 ROBOT_FILE = robot_overrides()
 """robot.* from the robot parameter file, as a launch file passes it."""
@@ -518,7 +519,7 @@ def test_readme_table_is_the_spec():
 def test_process_logs_name_once_and_bad_parameter_exits_2(tmp_path):
     """The exact --ros-args a launch file passes: one process per board."""
     env = dict(os.environ, RCUTILS_CONSOLE_OUTPUT_FORMAT='[{severity}] [{name}]: {message}')
-    cmd = [sys.executable, '-m', 'agro_drivers.odrive_node', '--ros-args',
+    cmd = [sys.executable, '-m', 'agro_drivers.odrive.node', '--ros-args',
            '-r', '__node:=odrive_front', '--params-file', config_path('robot.yaml'),
            '-p', f'port:={tmp_path / "missing"}']
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, env=env)
@@ -576,7 +577,7 @@ def test_a_reply_that_arrived_while_the_driver_was_preempted_is_taken(monkeypatc
     The reply is already there when it runs again: it is this query's answer, not "no
     reply" (and the next query's).
     """
-    from agro_drivers import odrive_device
+    from agro_drivers.odrive import device as odrive_device
     clock = iter(float(k) for k in range(1000))      # every reading 1 s later
     monkeypatch.setattr(odrive_device.time, 'monotonic', lambda: next(clock))
     link = _AnsweringLink(b'0.500000 0.000000\r\n')

@@ -12,11 +12,14 @@ import pytest
 from rclpy.parameter import Parameter
 import yaml
 
-from agro_drivers import odrive_node, rc_node, servo_node, um7_node
-from agro_drivers.odrive_node import OdriveDriver
-from agro_drivers.rc_node import RcBridge
-from agro_drivers.servo_node import ServoDriver
-from agro_drivers.um7_node import Um7Driver
+from agro_drivers.odrive import node as odrive_node
+from agro_drivers.sbus import node as rc_node
+from agro_drivers.maestro import node as servo_node
+from agro_drivers.um7 import node as um7_node
+from agro_drivers.odrive.node import OdriveDriver
+from agro_drivers.sbus.node import RcBridge
+from agro_drivers.maestro.node import ServoDriver
+from agro_drivers.um7.node import Um7Driver
 from agro_bringup.param_files import robot_overrides
 
 ROBOT_FILE = robot_overrides()

@@ -7,8 +7,8 @@ from __future__ import annotations
 
 import pytest
 
-from agro_drivers import sbus_codec as codec
-from agro_drivers.rc_core import ZERO, ArmRequests, RcConfig, RcLogic
+from agro_drivers.sbus import codec
+from agro_drivers.sbus.core import ZERO, ArmRequests, RcConfig, RcLogic
 
 CENTER, LOW, HIGH = 992, 172, 1811
 ARM_CH = 4

@@ -8,7 +8,7 @@ from rclpy.parameter import Parameter
 from std_srvs.srv import SetBool
 
 
-from agro_drivers.rc_node import RcBridge
+from agro_drivers.sbus.node import RcBridge
 
 LOW, HIGH = 172, 1811                            # FrSky -100 % / +100 %
 ARM_CH = 4

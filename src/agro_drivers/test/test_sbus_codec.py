@@ -6,7 +6,7 @@ import random
 from hypothesis import given, settings, strategies as st
 import pytest
 
-from agro_drivers import sbus_codec as codec
+from agro_drivers.sbus import codec
 
 
 def test_channel_bits_follow_the_reference_decode():

@@ -19,8 +19,8 @@ import pytest
 from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState
 
-from agro_drivers import maestro_codec as codec
-from agro_drivers.servo_node import PARAMS, ServoDriver
+from agro_drivers.maestro import codec
+from agro_drivers.maestro.node import PARAMS, ServoDriver
 
 ROBOT_FILE = robot_overrides()
 """robot.* from the robot parameter file, as a launch file passes it."""

@@ -10,7 +10,7 @@ import pytest
 
 from agro_common import rotations as rot
 
-from agro_drivers import um7_codec as codec
+from agro_drivers.um7 import codec
 
 
 def _words(*values: float) -> bytes:

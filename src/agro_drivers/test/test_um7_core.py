@@ -5,9 +5,9 @@ import math
 
 import pytest
 
-from agro_drivers import um7_codec as codec
-from agro_drivers.um7_core import AccelUnitCheck, Um7Core, link_budget
-from agro_drivers.um7_device import Um7Config
+from agro_drivers.um7 import codec
+from agro_drivers.um7.core import AccelUnitCheck, Um7Core, link_budget
+from agro_drivers.um7.device import Um7Config
 
 G = 9.80665
 LEVEL_EAST = (0.0, 0.0, math.sqrt(0.5), math.sqrt(0.5))   # sensor heading 90 deg (x, y, z, w)

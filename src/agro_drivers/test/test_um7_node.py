@@ -20,8 +20,8 @@ from std_srvs.srv import Trigger
 from agro_common import rotations as rot
 from agro_common.param_spec import ParamError
 
-from agro_drivers import um7_codec as codec
-from agro_drivers.um7_node import Um7Driver
+from agro_drivers.um7 import codec
+from agro_drivers.um7.node import Um7Driver
 
 G = 9.80665
 

@@ -36,7 +36,8 @@ import numpy as np
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 
-from agro_drivers import command_check, maestro_codec as codec, ros_common
+from agro_drivers import command_check, ros_common
+from agro_drivers.maestro import codec
 from agro_drivers.command_gate import CommandGate
 from agro_drivers.serial_link import SerialLink
 

@@ -10,7 +10,7 @@ import threading
 import time
 from typing import Any, Callable, Optional
 
-from agro_drivers import odrive_codec as codec
+from agro_drivers.odrive import codec
 from agro_drivers.serial_link import Logger, SerialLink
 
 FEED_FRACTION = 0.25               # feed the watchdog after a quarter of its timeout

@@ -32,9 +32,10 @@ from agro_msgs.msg import WheelCommand
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 
-from agro_drivers import command_check, odrive_codec as codec, ros_common
+from agro_drivers import command_check, ros_common
+from agro_drivers.odrive import codec
 from agro_drivers.command_gate import CommandGate
-from agro_drivers.odrive_device import QUEUE_MAX, AxisFeedback, OdriveConfig, OdriveDevice
+from agro_drivers.odrive.device import QUEUE_MAX, AxisFeedback, OdriveConfig, OdriveDevice
 from agro_drivers.serial_link import SerialLink
 
 LOG_THROTTLE_S = 1.0

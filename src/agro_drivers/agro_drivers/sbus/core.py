@@ -12,7 +12,7 @@ from __future__ import annotations
 import dataclasses
 from typing import Optional, Sequence
 
-from agro_drivers import sbus_codec as codec
+from agro_drivers.sbus import codec
 from agro_drivers.log_events import Event
 
 NUM_AXES = 3                        # linear.x, linear.y, angular.z

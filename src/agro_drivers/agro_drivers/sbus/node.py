@@ -3,7 +3,7 @@
 A worker thread reads the port (100000 baud 8E2; the signal inversion is the hardware's
 job) and hands frames to the node through a queue and a guard condition. What a frame
 means (sticks, failsafe, frame-lost timer, arm-switch edges with neutral sticks, the
-disarm retry) is :class:`agro_drivers.rc_core.RcLogic`; this node declares the
+disarm retry) is :class:`agro_drivers.sbus.core.RcLogic`; this node declares the
 parameters, publishes the Twist and calls the arm service asynchronously.
 """
 from __future__ import annotations
@@ -20,8 +20,9 @@ from rclpy.node import Node
 import serial
 from std_srvs.srv import SetBool
 
-from agro_drivers import ros_common, sbus_codec as codec
-from agro_drivers.rc_core import NUM_AXES, NUM_MAPPED, UNUSED_CHANNEL, RcConfig, RcLogic, \
+from agro_drivers import ros_common
+from agro_drivers.sbus import codec
+from agro_drivers.sbus.core import NUM_AXES, NUM_MAPPED, UNUSED_CHANNEL, RcConfig, RcLogic, \
     RcOutput
 from agro_drivers.serial_link import SerialLink
 

@@ -14,9 +14,9 @@ from typing import Optional, Sequence
 
 from agro_common.robot_model import STANDARD_GRAVITY_M_S2
 
-from agro_drivers import um7_codec as codec
+from agro_drivers.um7 import codec
 from agro_drivers.log_events import Event, RateLimit
-from agro_drivers.um7_device import (ACCEL_UNITS, BITS_PER_BYTE_8N1, LINK_BUDGET_FRACTION,
+from agro_drivers.um7.device import (ACCEL_UNITS, BITS_PER_BYTE_8N1, LINK_BUDGET_FRACTION,
                                      Um7Config)
 
 ACCEL_SCALE = {'g': STANDARD_GRAVITY_M_S2, 'm/s2': 1.0}

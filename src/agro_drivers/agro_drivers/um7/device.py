@@ -12,7 +12,7 @@ import threading
 import time
 from typing import Any, Callable, Optional
 
-from agro_drivers import um7_codec as codec
+from agro_drivers.um7 import codec
 from agro_drivers.serial_link import Logger, SerialLink
 
 COMMAND_TRIES = 3                  # like ros-drivers/um7's sendWaitAck (5 tries), fewer

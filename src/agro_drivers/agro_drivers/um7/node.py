@@ -5,7 +5,7 @@ on every (re)connect, parses the stream, answers service commands and hands stam
 samples to the node through a queue and a guard condition, so the executor never blocks
 on the port and publishing happens in the executor thread. What a packet becomes (frames,
 dropped non-finite values, orientation freshness, the accel-unit check) is
-:class:`agro_drivers.um7_core.Um7Core`; frames: see um7_codec.
+:class:`agro_drivers.um7.core.Um7Core`; frames: see um7_codec.
 """
 from __future__ import annotations
 
@@ -27,10 +27,11 @@ from rclpy.time import Time
 from sensor_msgs.msg import Imu, Temperature
 from std_srvs.srv import Trigger
 
-from agro_drivers import ros_common, um7_codec as codec
+from agro_drivers import ros_common
+from agro_drivers.um7 import codec
 from agro_drivers.serial_link import SerialLink
-from agro_drivers.um7_core import AccelUnitCheck, ImuSample, Um7Core, link_budget
-from agro_drivers.um7_device import (COMMAND_TRIES, ACCEL_UNITS, RATE_MIN_HZ, QUEUE_MAX,
+from agro_drivers.um7.core import AccelUnitCheck, ImuSample, Um7Core, link_budget
+from agro_drivers.um7.device import (COMMAND_TRIES, ACCEL_UNITS, RATE_MIN_HZ, QUEUE_MAX,
                                      Um7Config, Um7Device)
 
 _BAUDS = ', '.join(str(b) for b in codec.BAUD_CODES)
