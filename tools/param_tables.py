@@ -32,7 +32,7 @@ def specs() -> dict[str, tuple[str, Mapping, str]]:
     The nodes in graph order (nodes whose module has no ``PARAMS`` table of ``Param``
     are left out).
     """
-    from agro_bringup.graph import ALL_NODES
+    from agro_bringup.graph_table import ALL_NODES
     from agro_common.param_spec import Param
     from agro_common.robot_model import ROBOT_PARAMS, ROBOT_PREFIX
 

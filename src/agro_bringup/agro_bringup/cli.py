@@ -415,7 +415,7 @@ def cmd_recover(argv: Sequence[str]) -> int:
 
 # ----------------------------------------------------------------------------- graph
 def graph_parser() -> argparse.ArgumentParser:
-    from agro_bringup.graph import ALL_NODES, GRAPHS
+    from agro_bringup.graph_table import ALL_NODES, GRAPHS
     p = _Parser(prog='agro graph', description=(
         'Run AGRO nodes in one process on one executor until Ctrl-C (no launch needed).'))
     p.add_argument('graph', nargs='?', default='sim', help=f"{' or '.join(GRAPHS)} "

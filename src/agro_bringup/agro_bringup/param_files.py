@@ -27,6 +27,8 @@ from typing import Any, Iterable, Mapping, Optional, Sequence
 from agro_common.param_spec import ParamError
 from agro_common.robot_model import ROBOT_PREFIX, RobotParams
 
+from .graph_table import ALL_NODES
+
 
 def config_dir() -> str:
     """share/agro_bringup/config of the installed package (the source copy as fallback)."""
@@ -151,7 +153,6 @@ def node_values(name: str, directory: Optional[str] = None) -> dict[str, Any]:
     """
     import importlib
 
-    from agro_bringup.graph import ALL_NODES
     from agro_common.param_spec import defaults
 
     spec = ALL_NODES[name]
