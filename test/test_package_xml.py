@@ -75,3 +75,48 @@ def test_package_xml_declares_every_import(pkg):
     missing = {k: v for k, v in needed.items() if k not in declared}
     assert not missing, f'{pkg.name}/package.xml lacks exec_depend for ' + ', '.join(
         f'{k} (imported in {v})' for k, v in sorted(missing.items()))
+
+
+AGRO_DEPENDS_ALLOWED = {
+    'agro_common': {'agro_msgs'},
+    'agro_drivers': {'agro_common', 'agro_msgs'},
+}
+"""The AGRO packages a package may depend on at run time, where that is a promise: the
+contracts package sits at the bottom, and a drivers-only install brings no control code
+(and so no numba or casadi)."""
+
+NO_HEAVY = ('agro_common', 'agro_drivers')
+"""Packages whose install must not pull the compiled numerics (numba, casadi)."""
+
+
+LAUNCHES = {'agro_bringup': {'agro_control', 'agro_drivers', 'agro_sim', 'agro_bringup'}}
+"""Packages whose executables a package's launch files start (a dependency without an import)."""
+
+
+def _run_depends(pkg: pathlib.Path) -> set[str]:
+    xml = ET.parse(pkg / 'package.xml').getroot()
+    return {e.text.strip() for e in xml if e.tag in ('depend', 'exec_depend', 'build_depend')}
+
+
+@pytest.mark.parametrize('name', sorted(AGRO_DEPENDS_ALLOWED))
+def test_the_lower_packages_depend_on_what_they_may(name):
+    depends = _run_depends(SRC / name)
+    agro = {d for d in depends if d.startswith('agro_')}
+    extra = agro - AGRO_DEPENDS_ALLOWED[name]
+    assert not extra, f'{name}/package.xml depends on {sorted(extra)}; it may depend on ' \
+        f'{sorted(AGRO_DEPENDS_ALLOWED[name])} only'
+    if name in NO_HEAVY:
+        heavy = depends & {'python3-numba', 'python3-casadi'}
+        assert not heavy, f'{name}/package.xml pulls {sorted(heavy)}'
+
+
+@pytest.mark.parametrize('pkg', _ament_python_packages(), ids=lambda p: p.name)
+def test_every_agro_dependency_is_imported(pkg):
+    # a stale AGRO dependency (the drivers on agro_control) drags that package's own
+    # dependencies onto every install
+    files = [*(pkg / pkg.name).rglob('*.py'), *(pkg / 'launch').glob('*.py')]
+    imported = set().union(*(_imports(f) for f in files)) | LAUNCHES.get(pkg.name, set())
+    declared = {d for d in _run_depends(pkg) if d.startswith('agro_')}
+    unused = sorted(declared - imported)
+    assert not unused, f'{pkg.name}/package.xml depends on {unused}, which its code never ' \
+        'imports'
