@@ -19,7 +19,8 @@ CONFIG = os.path.join(REPO, '.importlinter')
 PACKAGES = ('agro_common', 'agro_control', 'agro_drivers', 'agro_sim', 'agro_bringup')
 
 
-def lint_imports(config: str, cwd: str = REPO, pythonpath: str = '') -> subprocess.CompletedProcess:
+def lint_imports(config: str, cwd: str = REPO, pythonpath: str = ''
+                 ) -> subprocess.CompletedProcess:
     exe = os.path.join(os.path.dirname(sys.executable), 'lint-imports')
     if not os.path.exists(exe):
         pytest.skip('lint-imports is not installed in this Python (requirements.lock pins '
@@ -54,7 +55,7 @@ def test_every_ros_free_module_is_in_the_cores_contract():
     grimp = pytest.importorskip('grimp')
     contract = _contract('ros-free-cores')
     listed = set(_lines(contract['source_modules']))
-    ros = [m for m in _lines(contract['forbidden_modules'])]
+    ros = _lines(contract['forbidden_modules'])
     graph = grimp.build_graph(*PACKAGES, include_external_packages=True)
     ros = [m for m in ros if m in graph.modules]
     assert 'rclpy' in ros

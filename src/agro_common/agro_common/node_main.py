@@ -94,8 +94,8 @@ def spin_until_shutdown(node: Node, shutdown: OrderlyShutdown, executor: Any = N
 
 
 def run_node(factory: Callable[[], Node], args: Optional[list[str]] = None, *,
-             errors: Sequence[type] = (), executor: Optional[Callable[[Any], Any]] = None
-             ) -> None:
+             errors: Sequence[type[BaseException]] = (),
+             executor: Optional[Callable[[Any], Any]] = None) -> None:
     """Run a node: init rclpy, build the node, spin, destroy the node, shut rclpy down.
 
     Init rclpy (its signal handlers off, ours on), build the node, spin until SIGINT,

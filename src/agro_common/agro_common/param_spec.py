@@ -76,14 +76,20 @@ class Param:
             self.check('<default>', self.default)
 
     @property
+    def type_name(self) -> str:
+        """The parameter's type, one of :data:`TYPES` (given, or inferred from the default)."""
+        assert self.type is not None   # __post_init__ sets it
+        return self.type
+
+    @property
     def is_array(self) -> bool:
         """Whether the parameter is an array."""
-        return self.type.endswith('[]')
+        return self.type_name.endswith('[]')
 
     @property
     def element_type(self) -> str:
         """The scalar type (of the elements, for an array)."""
-        return self.type[:-2] if self.is_array else self.type
+        return self.type_name[:-2] if self.is_array else self.type_name
 
     def range_text(self) -> str:
         """Return the allowed values, for messages and the README ('' when anything goes)."""

@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from typing import Any, Mapping, Optional, Sequence
+from typing import Any, Mapping, Optional, Sequence, Union
 
 import numpy as np
 
@@ -161,7 +161,11 @@ class RobotParams:
                 for k, v in dataclasses.asdict(self).items()}
 
 
-def as_array(values: Sequence[float], n: int = 4) -> np.ndarray:
+Floats = Union[Sequence[float], np.ndarray]
+"""Numbers given as a sequence or a numpy array (what :func:`as_array` takes)."""
+
+
+def as_array(values: Floats, n: int = 4) -> np.ndarray:
     """Return a float array of exactly ``n`` values, or ValueError naming what was wrong."""
     arr = np.asarray(values, dtype=float)
     if arr.shape != (n,):

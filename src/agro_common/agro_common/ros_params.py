@@ -28,7 +28,7 @@ def _descriptor(spec: Param) -> ParameterDescriptor:
     text = spec.description + (f' [{spec.unit}]' if spec.unit else '')
     rng = spec.range_text()
     desc = ParameterDescriptor(description=text, read_only=spec.read_only,
-                               type=_ROS_TYPES[spec.type].value,
+                               type=_ROS_TYPES[spec.type_name].value,
                                additional_constraints=rng)
     if spec.element_type == 'float' and spec.low is not None and spec.high is not None:
         desc.floating_point_range = [FloatingPointRange(
@@ -73,7 +73,7 @@ def declare_params(node: Node, specs: Mapping[str, Param], prefix: str = '') -> 
                 spec.check(full, given.value)
             except ParamError as exc:
                 raise ParamError(f'{node.get_name()}: {exc}') from None
-        default = spec.default if spec.default is not None else _ROS_TYPES[spec.type]
+        default = spec.default if spec.default is not None else _ROS_TYPES[spec.type_name]
         try:
             got = node.declare_parameter(full, default, _descriptor(spec)).value
         except ParamError:

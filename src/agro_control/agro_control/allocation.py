@@ -27,12 +27,12 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from typing import Optional, Sequence
+from typing import Optional
 
 import numpy as np
 
 from agro_control.kinematics import damped_allocation
-from agro_common.robot_model import RobotParams, as_array
+from agro_common.robot_model import Floats, RobotParams, as_array
 
 _MAX_ITERATIONS_PER_VARIABLE = 8
 """Active-set iterations allowed per variable before giving up (the method terminates in
@@ -51,7 +51,7 @@ def wheel_torque_limits(w_rad_s: float, tau_max_nm: float,
 
 
 def wheel_torque_bounds(params: RobotParams,
-                        wheel_speed_rad_s: Sequence[float]) -> tuple[np.ndarray, np.ndarray]:
+                        wheel_speed_rad_s: Floats) -> tuple[np.ndarray, np.ndarray]:
     """Per-wheel torque limits (lower, upper) [N m] at the given spin speeds [rad/s]."""
     limits = [wheel_torque_limits(w, params.motor_torque_limit_nm,
                                   params.motor_no_load_speed_rad_s)
@@ -199,8 +199,8 @@ class TorqueAllocator:
         """Forget the warm start (a new flight)."""
         self._last = None
 
-    def allocate(self, torque_nm: Sequence[float], steering_rad: Sequence[float],
-                 wheel_speed_rad_s: Sequence[float]) -> AllocationResult:
+    def allocate(self, torque_nm: Floats, steering_rad: Floats,
+                 wheel_speed_rad_s: Floats) -> AllocationResult:
         """Return wheel torques for the commanded base torque (tau_x, tau_y) [N m].
 
         At the given steering angles [rad] and wheel speeds [rad/s].
@@ -256,16 +256,16 @@ class TorqueAllocator:
             iterations=iterations)
 
 
-def clip_allocation(params: RobotParams, torque_nm: Sequence[float],
-                    steering_rad: Sequence[float], wheel_speed_rad_s: Sequence[float],
+def clip_allocation(params: RobotParams, torque_nm: Floats,
+                    steering_rad: Floats, wheel_speed_rad_s: Floats,
                     damping_nm: float) -> np.ndarray:
     """Baseline for comparison only: the unbounded solution clipped wheel by wheel [N m]."""
     lower, upper = wheel_torque_bounds(params, wheel_speed_rad_s)
     return np.clip(damped_allocation(steering_rad, torque_nm, damping_nm), lower, upper)
 
 
-def scale_allocation(params: RobotParams, torque_nm: Sequence[float],
-                     steering_rad: Sequence[float], wheel_speed_rad_s: Sequence[float],
+def scale_allocation(params: RobotParams, torque_nm: Floats,
+                     steering_rad: Floats, wheel_speed_rad_s: Floats,
                      damping_nm: float) -> np.ndarray:
     """Baseline for comparison only.
 

@@ -152,7 +152,7 @@ class BatchFreefallController:
         c = -(bx * tx[:, None] + by * ty[:, None] + self.eps * pref)
         tau = solve_box_qp_batch(h, c, lo, hi, start=pref)
         tol = 1e-9 * pr.motor_torque_limit_nm
-        saturated = ((tau <= lo + tol) | (tau >= hi - tol)).any(axis=1)
+        saturated = np.asarray(((tau <= lo + tol) | (tau >= hi - tol)).any(axis=1))
         return tau, asked, saturated
 
     def steering(self, n: int) -> np.ndarray:

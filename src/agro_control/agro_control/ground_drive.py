@@ -24,14 +24,14 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from typing import Optional, Sequence
+from typing import Optional
 
 import numpy as np
 
 from agro_control.kinematics import inverse_kinematics
 from agro_control.mode_machine import ModeState
 from agro_control.number_fields import NumberFields
-from agro_common.robot_model import RobotParams, as_array
+from agro_common.robot_model import Floats, RobotParams, as_array
 from agro_control.wheel_mode import WheelMode  # noqa: F401 - re-exported (old import path)
 
 
@@ -62,7 +62,7 @@ class GroundDrive:
     """The teleop mapping with its small amount of state (last command, steering held)."""
 
     def __init__(self, params: RobotParams, config: GroundDriveConfig,
-                 steering_rad: Optional[Sequence[float]] = None) -> None:
+                 steering_rad: Optional[Floats] = None) -> None:
         self.params = params
         self.config = config
         self.max_wheel_speed_rad_s = min(config.max_speed_m_s / params.wheel_radius_m,
@@ -112,7 +112,7 @@ class GroundDrive:
         self._twist = None
         self._twist_time_s = -math.inf
 
-    def hold_steering(self, steering_rad: Sequence[float]) -> None:
+    def hold_steering(self, steering_rad: Floats) -> None:
         """Steering to hold while stopped, e.g. zeros ("back for driving") after landing."""
         self.steering_rad = as_array(steering_rad).copy()
 
@@ -121,7 +121,7 @@ class GroundDrive:
         return self._twist is None or time_s - self._twist_time_s > self.config.cmd_vel_timeout_s
 
     def command(self, time_s: float,
-                measured_steering_rad: Optional[Sequence[float]] = None) -> GroundCommand:
+                measured_steering_rad: Optional[Floats] = None) -> GroundCommand:
         """Return the setpoints at time ``time_s`` [s], given the measured steering angles [rad].
 
         None: assume the steering is where it was commanded.

@@ -26,14 +26,13 @@ authority). The paper's third row, ``tau_z = 4 tau_delta``, is the steering's re
 from __future__ import annotations
 
 import math
-from typing import Sequence
 
 import numpy as np
 
-from agro_common.robot_model import RobotParams, as_array
+from agro_common.robot_model import Floats, RobotParams, as_array
 
 
-def reaction_matrix(steering_rad: Sequence[float]) -> np.ndarray:
+def reaction_matrix(steering_rad: Floats) -> np.ndarray:
     """B(delta): base roll/pitch torque per unit wheel torque, shape (2, 4) [N m / N m].
 
     :param steering_rad: the four steering angles delta_i [rad], wheel order FR, FL, RL, RR.
@@ -42,7 +41,7 @@ def reaction_matrix(steering_rad: Sequence[float]) -> np.ndarray:
     return np.vstack([np.sin(delta), -np.cos(delta)])
 
 
-def axle_directions(steering_rad: Sequence[float]) -> np.ndarray:
+def axle_directions(steering_rad: Floats) -> np.ndarray:
     """Return the rotors' spin axes n_i = (-sin delta_i, cos delta_i, 0) in base_link, (4, 3).
 
     A wheel torque tau_i puts ``-tau_i n_i`` on the base (:func:`reaction_matrix` is
@@ -52,7 +51,7 @@ def axle_directions(steering_rad: Sequence[float]) -> np.ndarray:
     return np.stack([-np.sin(delta), np.cos(delta), np.zeros(4)], axis=1)
 
 
-def flight_inertia(params: RobotParams, steering_rad: Sequence[float]) -> np.ndarray:
+def flight_inertia(params: RobotParams, steering_rad: Floats) -> np.ndarray:
     """Return the inertia the wheel torques act against in flight, steering held [kg m^2].
 
     ``J_sys(delta) - J_spin sum n_i n_i^T`` (the simulator's rate matrix; base plus modules
@@ -72,7 +71,7 @@ def flight_inertia(params: RobotParams, steering_rad: Sequence[float]) -> np.nda
             + params.wheel_diametral_inertia_kg_m2 * (4.0 * eye - nn))
 
 
-def base_torque(wheel_torque_nm: Sequence[float], steering_rad: Sequence[float]) -> np.ndarray:
+def base_torque(wheel_torque_nm: Floats, steering_rad: Floats) -> np.ndarray:
     """Reaction torque (tau_x, tau_y) on the base [N m] from four wheel torques [N m]."""
     return reaction_matrix(steering_rad) @ as_array(wheel_torque_nm)
 
@@ -86,7 +85,7 @@ def steering_from_alpha_beta(alpha_rad: float, beta_rad: float) -> np.ndarray:
                      beta_rad + alpha_rad, beta_rad - alpha_rad])
 
 
-def alpha_beta_from_steering(steering_rad: Sequence[float]) -> tuple[float, float]:
+def alpha_beta_from_steering(steering_rad: Floats) -> tuple[float, float]:
     """Return the paper's (alpha, beta) [rad] of any four steering angles.
 
     Its definitions: alpha = ((d1 + d3) - (d2 + d4)) / 4, beta = ((d1 + d3) + (d2 + d4))
@@ -134,7 +133,7 @@ def j_tau_inverse(alpha_rad: float, beta_rad: float, damping_nm: float) -> np.nd
     return out
 
 
-def damped_allocation(steering_rad: Sequence[float], torque_nm: Sequence[float],
+def damped_allocation(steering_rad: Floats, torque_nm: Floats,
                       damping_nm: float) -> np.ndarray:
     """Unbounded four-wheel allocation [N m].
 
@@ -165,7 +164,7 @@ def wheel_ground_velocities(params: RobotParams, vx_m_s: float, vy_m_s: float,
 
 
 def inverse_kinematics(params: RobotParams, vx_m_s: float, vy_m_s: float, wz_rad_s: float,
-                       current_steering_rad: Sequence[float]) -> tuple[np.ndarray, np.ndarray]:
+                       current_steering_rad: Floats) -> tuple[np.ndarray, np.ndarray]:
     """Four-wheel independent steering.
 
     Steering angles [rad] and wheel spin speeds [rad/s] for a base twist (vx, vy [m/s],

@@ -76,7 +76,7 @@ from agro_control.allocation import (AllocationResult, TorqueAllocator, solve_bo
 from agro_control.attitude_law import AttitudeOutput, FreefallController, FreefallStep
 from agro_control.kinematics import (alpha_beta_from_steering, axle_directions, base_torque,
                                      flight_inertia)
-from agro_common.robot_model import RobotParams
+from agro_common.robot_model import Floats, RobotParams
 from agro_common.rotations import world_up_in_base
 from agro_control.tumble_mpc import TumbleMpc
 
@@ -223,7 +223,7 @@ def weighted_allocation(params: RobotParams, torque_nm: Sequence[float],
         iterations=iterations)
 
 
-def flown_by_mpc(rate_rad_s: Sequence[float], beyond_budget: bool,
+def flown_by_mpc(rate_rad_s: Floats, beyond_budget: bool,
                  yaw_rate_rad_s: float) -> bool:
     """Return whether a flight entered at this body rate goes to the MPC.
 
@@ -387,6 +387,7 @@ class MinTimeController:
         a target ahead of the measured angle by rate / ``servo_gain_1_s``.
         """
         pr = self.params
+        assert self.mpc is not None     # by_mpc is only ever set with an MPC
         used = self._off_steering if steering_measured_rad is None else \
             np.asarray(steering_measured_rad, dtype=float)
         cmd = self.mpc.solve(time_s, quat_xyzw, w, used, wheel_speed_rad_s)
@@ -441,6 +442,7 @@ class MinTimeController:
                 return st
             self.by_mpc = False         # the QP failed: this law flies the rest
         if self.handed_over:
+            assert self.fallback is not None   # handed_over is only ever set with one
             return self.fallback.step(time_s, quat_xyzw, angular_velocity_rad_s,
                                       steering_measured_rad, wheel_speed_rad_s)
         if self._splay_rad is None:     # the flight's first sample: its steering and rates

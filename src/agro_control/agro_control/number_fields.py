@@ -31,7 +31,7 @@ class NumberFields:
         for f in dataclasses.fields(self):  # type: ignore[arg-type]
             v = getattr(self, f.name)
             ok = isinstance(v, numbers.Real) and math.isfinite(v) and \
-                (v > 0 if self.field_positive else v >= 0)
+                (float(v) > 0 if self.field_positive else float(v) >= 0)
             if not ok:
                 raise ValueError(f'{self.field_label} {f.name} must be {self.field_rule}, '
                                  f'got {v!r}')

@@ -33,14 +33,14 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from typing import Optional, Sequence
+from typing import Optional
 
 import casadi
 import numba
 import numpy as np
 
 from agro_control.kinematics import alpha_beta_from_steering, axle_directions, flight_inertia
-from agro_common.robot_model import RobotParams
+from agro_common.robot_model import Floats, RobotParams
 from agro_common.rotations import world_up_in_base
 
 
@@ -300,9 +300,9 @@ class TumbleMpc:
         self._out = [np.zeros(nv), np.zeros(1), np.zeros(rows), np.zeros(nv)]
         self._buffer, self._evaluate = self._solver.buffer()
         for i, name in enumerate(self._solver.name_in()):
-            self._buffer.set_arg(i, memoryview(self._in[name]))
+            self._buffer.set_arg(i, memoryview(self._in[name]))  # type: ignore[arg-type]
         for i, arr in enumerate(self._out):
-            self._buffer.set_res(i, memoryview(arr))
+            self._buffer.set_res(i, memoryview(arr))  # type: ignore[arg-type]
         # column-major views (CasADi's dense layout) of the flat buffers
         self._h = self._in['h'].reshape((nv, nv), order='F')
         self._a = self._in['a'].reshape((rows, nv), order='F')
@@ -355,14 +355,14 @@ class TumbleMpc:
         shifted = self._plan[lo] * (1.0 - f) + self._plan[hi] * f
         return np.clip(self._t_pinv @ shifted.ravel(), -self._box, self._box)
 
-    def _failed(self) -> None:
+    def _failed(self) -> Optional[MpcCommand]:
         """Count a sample without a plan and forget the plan (None: the caller flies it)."""
         self.failures += 1
         self._plan = None
+        return None
 
-    def solve(self, time_s: float, quat_xyzw: Sequence[float],
-              angular_velocity_rad_s: Sequence[float], steering_rad: Sequence[float],
-              wheel_speed_rad_s: Sequence[float]) -> Optional[MpcCommand]:
+    def solve(self, time_s: float, quat_xyzw: Floats, angular_velocity_rad_s: Floats,
+              steering_rad: Floats, wheel_speed_rad_s: Floats) -> Optional[MpcCommand]:
         """Plan from the measured state at ``time_s`` [s]; the first inputs, None on failure.
 
         A non-finite input, a QP CasADi refuses or a solution outside its limits is a

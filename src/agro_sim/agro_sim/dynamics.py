@@ -405,7 +405,7 @@ class Dynamics:
     # ----------------------------------------------------------------- the foam pad
     def _foam_wheel(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Foam force [N] under one wheel compressing the foam by x [m], and its slope."""
-        pad = self.terrain.pad
+        pad = self.terrain.pad_params
         r, w = self.r_wheel_m, pad.tyre_width_m
         sig, dsig = pad.stress_pa(x / pad.thickness_m)
         xr = np.clip(x, 0.0, r)
@@ -423,7 +423,7 @@ class Dynamics:
         part has a potential), the foam's hysteresis on its share of the rate and the
         tyre's damping on the rest.
         """
-        cp, pad = self.contact, self.terrain.pad
+        cp, pad = self.contact, self.terrain.pad_params
         kt = cp.stiffness_n_m
         d = np.maximum(d, 0.0)
         x = d.copy()
@@ -443,7 +443,7 @@ class Dynamics:
 
         Its share of the underside's area, with the foam's hysteresis.
         """
-        pad = self.terrain.pad
+        pad = self.terrain.pad_params
         sig, _ = pad.stress_pa(np.maximum(d, 0.0) / pad.thickness_m)
         r = pad.unloading_ratio
         hyst = 0.5 * (1.0 + r) + 0.5 * (1.0 - r) * np.tanh(rate / pad.hysteresis_speed_m_s)

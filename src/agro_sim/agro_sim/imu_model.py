@@ -33,8 +33,8 @@ class ImuNoise:
     accel_stddev_m_s2: float
     gyro_stddev_rad_s: float
     orientation_stddev_rad: float
-    accel_bias_m_s2: tuple[float, float, float]
-    gyro_bias_rad_s: tuple[float, float, float]
+    accel_bias_m_s2: tuple[float, ...]   # three values (checked below)
+    gyro_bias_rad_s: tuple[float, ...]
     latency_s: float
     accel_range_m_s2: float = math.inf      # full-scale range of each accelerometer axis
     gyro_range_rad_s: float = math.inf      # full-scale range of each gyro axis

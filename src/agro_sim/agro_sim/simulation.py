@@ -88,7 +88,7 @@ def kernel_params(dyn: Dynamics, dt_s: float) -> tuple[np.ndarray, ...]:
     rp[K.R_REACH], rp[K.R_TOP] = dyn._reach_m, dyn._top_m
     rp[K.R_PAD] = float(t.is_pad)
     if t.is_pad:
-        rp[K.R_PADP:K.R_PADP + 8] = t.pad.as_array()
+        rp[K.R_PADP:K.R_PADP + 8] = t.pad_params.as_array()
     else:
         rp[K.R_PADP:K.R_PADP + 8] = 1.0          # unused, but finite
     rp[K.R_CHA], rp[K.R_CHZ] = dyn.chassis_point_area_m2, dyn.chassis_z_b
@@ -288,7 +288,7 @@ class Simulation:
         load = self.robot.total_mass_kg * STANDARD_GRAVITY_M_S2 / 4.0
         if not dyn.terrain.is_pad:
             return load / dyn.contact.stiffness_n_m
-        lo, hi = 0.0, dyn.terrain.pad.thickness_m
+        lo, hi = 0.0, dyn.terrain.pad_params.thickness_m
         for _ in range(60):
             mid = 0.5 * (lo + hi)
             f = dyn.pad_wheel_force(np.array([mid]), np.array([0.0]))[0]
@@ -436,12 +436,14 @@ class Simulation:
         bk = self._bk[i]
         if not np.isfinite(bk[K.TD]):
             return None
+        rate = [float(v) for v in bk[K.RATE:K.RATE + 3]]
+        ct = [float(v) for v in bk[K.CT:K.CT + 4]]
         return Touchdown(
             release_time_s=float(bk[K.REL]), touchdown_time_s=float(bk[K.TD]),
             roll_rad=float(bk[K.ATT]), pitch_rad=float(bk[K.ATT + 1]),
-            angular_velocity_rad_s=tuple(float(v) for v in bk[K.RATE:K.RATE + 3]),
+            angular_velocity_rad_s=(rate[0], rate[1], rate[2]),
             first_wheel=int(bk[K.FIRST]),
-            contact_time_s=tuple(float(v) for v in bk[K.CT:K.CT + 4]),
+            contact_time_s=(ct[0], ct[1], ct[2], ct[3]),
             peak_accel_g=float(bk[K.PEAK]), max_penetration_m=float(bk[K.MAXPEN]))
 
     def total_angular_momentum_w(self) -> np.ndarray:

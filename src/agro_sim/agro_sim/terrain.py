@@ -127,6 +127,12 @@ class Terrain:
         return self.kind == 'pad'
 
     @property
+    def pad_params(self) -> PadParams:
+        """The pad's numbers (a pad terrain always has them: set in __post_init__)."""
+        assert self.pad is not None, f"terrain '{self.kind}' has no pad"
+        return self.pad
+
+    @property
     def has_ledge(self) -> bool:
         """True when a raised floor ends at ledge_edge_x_m."""
         return self.ledge_height_m > 0.0
