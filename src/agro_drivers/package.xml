@@ -18,7 +18,6 @@
   <exec_depend>python3-serial</exec_depend>
 
   <exec_depend>python3-numpy</exec_depend>
-  <exec_depend>rcl_interfaces</exec_depend>
   <test_depend>agro_sim</test_depend>
   <test_depend>python3-pytest</test_depend>
 

@@ -36,13 +36,6 @@ def _finite(text: str) -> float:
     return value
 
 
-def _non_negative(text: str) -> float:
-    value = _finite(text)
-    if value < 0:
-        raise argparse.ArgumentTypeError(f"'{text}' must not be negative")
-    return value
-
-
 SEED_MAX = 2 ** 32 - 1
 """Largest IMU noise seed (numpy's legacy seeding range; a ROS int parameter holds it)."""
 

@@ -22,7 +22,7 @@ from __future__ import annotations
 
 import os
 import re
-from typing import Any, Iterable, Mapping, Optional, Sequence
+from typing import Any, Mapping, Optional, Sequence
 
 from agro_common.param_spec import ParamError
 from agro_common.robot_model import ROBOT_PREFIX, RobotParams
@@ -89,12 +89,6 @@ def section_matches(section: str, node_fqn: str) -> bool:
     return re.fullmatch(section.replace('/*', r'(/\w+)'), node_fqn) is not None
 
 
-def fully_qualified_name(name: str, namespace: str = '/') -> str:
-    """``/ns/name`` from a node name and a namespace ('' or '/' for none)."""
-    ns = '/' + namespace.strip('/') if namespace.strip('/') else ''
-    return f'{ns}/{name}'
-
-
 def effective_parameters(files: Sequence[str], node_fqn: str,
                          rules: Optional[Mapping[str, Any]] = None) -> dict[str, Any]:
     """Return the parameter values a node ``node_fqn`` gets, by rcl's rule.
@@ -113,11 +107,6 @@ def effective_parameters(files: Sequence[str], node_fqn: str,
         if section_matches(name, node_fqn):
             out.update(values)
     return out
-
-
-def node_parameters(file_names: Iterable[str], node: str) -> dict[str, Any]:
-    """Return what agro_bringup's config files ``file_names`` (in order) give node ``node``."""
-    return effective_parameters([config_path(n) for n in file_names], '/' + node)
 
 
 def robot_values(path: Optional[str] = None) -> dict[str, Any]:

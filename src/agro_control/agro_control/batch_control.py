@@ -158,9 +158,3 @@ class BatchFreefallController:
     def steering(self, n: int) -> np.ndarray:
         """Return the FREEFALL steering command (alpha, beta = 0) for N robots, (N, 4) [rad]."""
         return np.broadcast_to(self.steering_rad, (n, 4)).copy()
-
-
-def batch_supported(values: Mapping[str, Any], law: Optional[str] = None) -> bool:
-    """Whether :class:`BatchFreefallController` runs this controller configuration."""
-    return (law in (None, 'pd') and not float(values['kp_yaw_nm_rad'])
-            and not float(values['kd_yaw_nm_s_rad']))

@@ -32,7 +32,7 @@ from agro_control.kinematics import inverse_kinematics
 from agro_control.mode_machine import ModeState
 from agro_control.number_fields import NumberFields
 from agro_common.robot_model import Floats, RobotParams, as_array
-from agro_control.wheel_mode import WheelMode  # noqa: F401 - re-exported (old import path)
+from agro_control.wheel_mode import WheelMode
 
 
 @dataclasses.dataclass(frozen=True)

@@ -118,15 +118,15 @@ def test_arming_refused_when_the_teleop_went_silent():
 
 # --- ModeCommander: what the mode manager sends in each mode ------------------------------
 def test_wheel_modes_are_the_message_constants():
-    from agro_control import ground_drive, wheel_mode
+    from agro_control import wheel_mode
     from agro_msgs.msg import WheelCommand
-    assert ground_drive.WheelMode is wheel_mode.WheelMode   # the old import path still works
     assert wheel_mode.WheelMode.TORQUE == WheelCommand.MODE_TORQUE
     assert wheel_mode.WheelMode.VELOCITY == WheelCommand.MODE_VELOCITY
 
 
 def test_commander_through_a_flight_and_back_to_teleop(drive):
-    from agro_control.ground_drive import ModeCommander, WheelMode
+    from agro_control.ground_drive import ModeCommander
+    from agro_control.wheel_mode import WheelMode
     from agro_control.mode_machine import ModeState as S
     c = ModeCommander(drive)
     # armed on the ground, operator driving forward
@@ -155,7 +155,8 @@ def test_commander_through_a_flight_and_back_to_teleop(drive):
 
 
 def test_commander_unarmed_or_fault_is_zero_torque_holding_the_steering(drive):
-    from agro_control.ground_drive import ModeCommander, WheelMode
+    from agro_control.ground_drive import ModeCommander
+    from agro_control.wheel_mode import WheelMode
     from agro_control.mode_machine import ModeState as S
     c = ModeCommander(drive)
     c.measured_steering_rad = np.array([0.1, 0.2, 0.3, 0.4])

@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import dataclasses
 import functools
-from typing import Optional, Sequence
+from typing import Optional
 
 import numpy as np
 
@@ -160,15 +160,3 @@ class Terrain:
         if self.has_ledge:
             h = np.where(x_m < self.ledge_edge_x_m, self.ledge_height_m, h)
         return h
-
-
-def terrain_from_values(ledge_height_m: float, ledge_edge_x_m: float,
-                        bumps_flat: Sequence[float], kind: str = 'rigid',
-                        pad: Optional[PadParams] = None) -> Terrain:
-    """Terrain from ROS-parameter-shaped values: bumps as a flat list of triples."""
-    if len(bumps_flat) % 3:
-        raise ValueError('bumps must be a flat list of (start_x_m, length_m, height_m) triples')
-    triples = tuple(tuple(float(v) for v in bumps_flat[i:i + 3])
-                    for i in range(0, len(bumps_flat), 3))
-    return Terrain(ledge_height_m=float(ledge_height_m), ledge_edge_x_m=float(ledge_edge_x_m),
-                   bumps=triples, kind=kind, pad=pad)  # type: ignore[arg-type]
