@@ -16,6 +16,14 @@ _.wheel_torque_unsaturated      # agro_msgs AttitudeControllerState
 # console entry points (setup.cfg) and documented API (docs/SIMULATOR.md)
 throw_entry
 report_entry
+um7_driver
+odrive_driver
+servo_driver
+rc_bridge
+mode_manager
+attitude_controller
+sim
+recorder
 override_markdown_table
 parameter_tables
 

@@ -9,7 +9,6 @@ its bag, the ODrive driver commanding zero torque and IDLE).
 """
 from __future__ import annotations
 
-import signal
 import sys
 from typing import Any, Callable, Optional, Sequence
 
@@ -19,55 +18,10 @@ from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 
 from agro_common.param_spec import ParamError
-
-SHUTDOWN_SIGNALS = (signal.SIGINT, signal.SIGTERM)
+from agro_common.startup import OrderlyShutdown, startup_shutdown
 
 POLL_S = 0.1
 """Longest executor wait between looks at the shutdown flag [s]."""
-
-
-class OrderlyShutdown:
-    """SIGINT/SIGTERM handler that requests one orderly shutdown and never raises."""
-
-    def __init__(self) -> None:
-        self.requested = False
-        self.signals = 0
-        """Signals received so far (the second and later ones change nothing)."""
-        self._previous: dict[int, Any] = {}
-
-    def install(self) -> 'OrderlyShutdown':
-        """Take over SIGINT and SIGTERM (main thread only); :meth:`restore` gives them back."""
-        for sig in SHUTDOWN_SIGNALS:
-            self._previous[sig] = signal.signal(sig, self._on_signal)
-        return self
-
-    def restore(self) -> None:
-        """Return the handlers from before :meth:`install`."""
-        for sig, handler in self._previous.items():
-            signal.signal(sig, handler)
-        self._previous.clear()
-
-    def ignore(self) -> None:
-        """Ignore SIGINT and SIGTERM from now on.
-
-        The orderly shutdown is done, and a late signal during interpreter exit (where
-        Python's handlers are gone) must not turn exit 0 into death by signal.
-        """
-        for sig in SHUTDOWN_SIGNALS:
-            signal.signal(sig, signal.SIG_IGN)
-
-    def _on_signal(self, signum: int, frame: Any) -> None:
-        self.signals += 1
-        self.requested = True
-
-    def __enter__(self) -> 'OrderlyShutdown':
-        return self.install()
-
-    def __exit__(self, *exc: Any) -> None:
-        if self.requested:
-            self.ignore()
-        else:
-            self.restore()
 
 
 def is_shutdown_error(exc: BaseException, shutdown: OrderlyShutdown, context: Any) -> bool:
@@ -106,7 +60,10 @@ def run_node(factory: Callable[[], Node], args: Optional[list[str]] = None, *,
     exception of a type in ``errors`` is one line and exit 1. ``executor(context)`` makes
     the executor (default: SingleThreadedExecutor).
     """
-    shutdown = OrderlyShutdown().install()
+    shutdown = startup_shutdown() or OrderlyShutdown().install()
+    if shutdown.requested:   # a signal during start-up (agro_common.startup): nothing to stop
+        shutdown.ignore()
+        sys.exit(0)
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     node = None
     code = 0
