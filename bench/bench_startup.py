@@ -5,12 +5,13 @@ Every node of the graph table is started as the launch file starts it (its insta
 executable, ``--ros-args`` from :func:`agro_bringup.graph.ros_arguments`); a probe node in
 this process polls the ROS graph until the node has a publisher of its own (beyond
 ``/rosout`` and ``/parameter_events``; the recorder, which publishes nothing: a
-subscription) and takes the time since ``Popen``. One start per
-node first warms the caches (files, numba's on-disk kernels), then ``--runs`` starts are
-timed. The baseline, measured in the same run the same way: a bare rclpy node with one
-publisher (``python -c``), so the ratio says what AGRO's imports and set-up add on this
-machine at its current load. The drivers run without their devices (they publish while
-they look for the port). No asserts; writes docs/results/startup.md.
+subscription) and takes the time since ``Popen``. One start per node first warms the
+caches (files, numba's on-disk kernels), then ``--runs`` rounds of one start per node are
+timed (round robin, so a change of the machine's load hits every node). The baseline,
+timed the same way in the same rounds: a bare rclpy node with one publisher (``python
+-c``), so the ratio says what AGRO's imports and set-up add on this machine at its
+current load. The drivers run without their devices (they publish while they look for
+the port). No asserts; writes docs/results/startup.md.
 
     eval "$(./agro env)"
     ROS_DOMAIN_ID=<free id> ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST \
@@ -68,6 +69,13 @@ def time_to_ready(cmd: list[str], name: str, probe, timeout_s: float, cwd: str) 
         stop_processes([proc], timeout_s=30.0)
 
 
+def with_output(cmd: list[str], key: str, work: str, run: object) -> list[str]:
+    """Return ``cmd``; the recorder's with its own bag folder per run (it refuses an old one)."""
+    if key != 'recorder':
+        return cmd
+    return cmd + ['-p', f'output:={os.path.join(work, f"bag_{run}")}']
+
+
 def main() -> int:
     import rclpy
     from rclpy.context import Context
@@ -100,27 +108,23 @@ def main() -> int:
         spec = graph.ALL_NODES[n]
         exe = os.path.join(get_package_prefix(spec.package), 'lib', spec.package,
                            spec.executable)
-        cmd = [exe] + graph.ros_arguments(spec)
-        if n == 'recorder':
-            cmd += ['-p', f'output:={os.path.join(work, "bag")}']
-        commands[n], names[n] = cmd, n
+        commands[n], names[n] = [exe] + graph.ros_arguments(spec), n
     times: dict[str, list[float]] = {}
     try:
-        for key, cmd in commands.items():
+        for key, cmd in list(commands.items()):     # warm-up, one start each
             try:
-                time_to_ready(cmd, names[key], probe, args.timeout, work)   # warm-up
+                time_to_ready(with_output(cmd, key, work, 'warm'), names[key], probe,
+                              args.timeout, work)
                 times[key] = []
-                for i in range(args.runs):
-                    if key == 'recorder':
-                        cmd = cmd[:-1] + [f'output:={os.path.join(work, f"bag{i}")}']
-                    times[key].append(time_to_ready(cmd, names[key], probe, args.timeout,
-                                                    work))
             except RuntimeError as exc:
                 print(f'{key}: {exc}', file=sys.stderr)
-            if key in times:
-                t = times[key]
-                print(f'{key:22s} median {statistics.median(t):6.2f} s  '
-                      f'min {min(t):6.2f}  max {max(t):6.2f}', flush=True)
+        for i in range(args.runs):       # round robin: a change of load hits every node
+            for key in times:
+                times[key].append(time_to_ready(with_output(commands[key], key, work, i),
+                                                names[key], probe, args.timeout, work))
+        for key, t in times.items():
+            print(f'{key:22s} median {statistics.median(t):6.2f} s  '
+                  f'min {min(t):6.2f}  max {max(t):6.2f}', flush=True)
     finally:
         probe.destroy_node()
         context.try_shutdown()
