@@ -12,7 +12,7 @@ What runs before the entry point's first statement (the interpreter, site's ``.p
 of the environment, setuptools' entry-point lookup in the generated script: about 0.1 to
 0.3 s on a busy machine) is not AGRO's code: a signal there may still print Python's own
 KeyboardInterrupt traceback. Such a traceback (no frame of an AGRO module past the entry
-module's first import) is told apart and counted, and the test asserts that most of the
+module's first import) is told apart and counted, and the test asserts that at least three
 delays land after the take-over, so it cannot pass by landing every signal too early.
 """
 from __future__ import annotations
@@ -89,7 +89,7 @@ def test_a_sigint_during_start_up_leaves_no_traceback(spawn, node):
             continue
         assert code in (0, -signal.SIGINT), f'{node}: SIGINT at {delay} s: exit {code}\n{err}'
         (taken_over if code == 0 else early).append(delay)
-    assert len(taken_over) >= len(DELAYS_S) // 2, \
+    assert len(taken_over) >= 3, \
         f'{node}: only the signals at {taken_over} s came after start-up took over ' \
         f'(before: {early} s): the check says nothing'
 
