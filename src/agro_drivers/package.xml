@@ -9,7 +9,7 @@
 
   <exec_depend>rclpy</exec_depend>
   <exec_depend>agro_msgs</exec_depend>
-  <exec_depend>agro_control</exec_depend>
+  <exec_depend>agro_common</exec_depend>
   <exec_depend>sensor_msgs</exec_depend>
   <exec_depend>geometry_msgs</exec_depend>
   <exec_depend>std_msgs</exec_depend>
@@ -18,7 +18,6 @@
   <exec_depend>python3-serial</exec_depend>
 
   <exec_depend>python3-numpy</exec_depend>
-  <exec_depend>rcl_interfaces</exec_depend>
   <test_depend>agro_sim</test_depend>
   <test_depend>python3-pytest</test_depend>
 

@@ -36,13 +36,6 @@ def _finite(text: str) -> float:
     return value
 
 
-def _non_negative(text: str) -> float:
-    value = _finite(text)
-    if value < 0:
-        raise argparse.ArgumentTypeError(f"'{text}' must not be negative")
-    return value
-
-
 SEED_MAX = 2 ** 32 - 1
 """Largest IMU noise seed (numpy's legacy seeding range; a ROS int parameter holds it)."""
 
@@ -366,7 +359,7 @@ def _bag_track(reader: Any, args: argparse.Namespace, found: Any, prog: str) -> 
     from agro_bringup.bag import BagError
     from agro_bringup.metrics import (IMU_TOPIC, STEERING_STATE_TOPIC, WHEEL_STATE_TOPIC,
                                       bag_topic_name)
-    from agro_control import topic_names as tn
+    from agro_common import topic_names as tn
     from agro_bringup.param_files import robot_params as load_robot_params
     names = {'odom_topic': bag_topic_name(tn.SIM_ODOM_TOPIC, args.namespace),
              'imu_topic': found.topics.get(IMU_TOPIC),
@@ -415,7 +408,7 @@ def cmd_recover(argv: Sequence[str]) -> int:
 
 # ----------------------------------------------------------------------------- graph
 def graph_parser() -> argparse.ArgumentParser:
-    from agro_bringup.graph import ALL_NODES, GRAPHS
+    from agro_bringup.graph_table import ALL_NODES, GRAPHS
     p = _Parser(prog='agro graph', description=(
         'Run AGRO nodes in one process on one executor until Ctrl-C (no launch needed).'))
     p.add_argument('graph', nargs='?', default='sim', help=f"{' or '.join(GRAPHS)} "
@@ -450,8 +443,8 @@ def _namespace_from_ros_args(ros_args: Sequence[str]) -> Optional[str]:
 def cmd_graph(argv: Sequence[str]) -> int:
     args = graph_parser().parse_args(list(argv))
     from agro_bringup.graph import GRAPHS, GraphRunner, parse_assignments
-    from agro_control.node_main import OrderlyShutdown
-    from agro_control.param_spec import ParamError
+    from agro_common.node_main import OrderlyShutdown
+    from agro_common.param_spec import ParamError
     names = [s.name for s in GRAPHS[args.graph]] if args.graph in GRAPHS else \
         [n.strip() for n in args.graph.split(',') if n.strip()]
     namespace = _namespace_from_ros_args(args.ros_args) or args.namespace

@@ -22,7 +22,7 @@ import numpy as np
 
 from agro_control.attitude_law import AttitudeGains
 from agro_control.kinematics import steering_from_alpha_beta
-from agro_control.robot_model import RobotParams
+from agro_common.robot_model import RobotParams
 
 def solve_box_qp_batch(h: np.ndarray, c: np.ndarray, lo: np.ndarray, hi: np.ndarray,
                        start: Optional[np.ndarray] = None, tol: float = 1e-10,
@@ -152,15 +152,9 @@ class BatchFreefallController:
         c = -(bx * tx[:, None] + by * ty[:, None] + self.eps * pref)
         tau = solve_box_qp_batch(h, c, lo, hi, start=pref)
         tol = 1e-9 * pr.motor_torque_limit_nm
-        saturated = ((tau <= lo + tol) | (tau >= hi - tol)).any(axis=1)
+        saturated = np.asarray(((tau <= lo + tol) | (tau >= hi - tol)).any(axis=1))
         return tau, asked, saturated
 
     def steering(self, n: int) -> np.ndarray:
         """Return the FREEFALL steering command (alpha, beta = 0) for N robots, (N, 4) [rad]."""
         return np.broadcast_to(self.steering_rad, (n, 4)).copy()
-
-
-def batch_supported(values: Mapping[str, Any], law: Optional[str] = None) -> bool:
-    """Whether :class:`BatchFreefallController` runs this controller configuration."""
-    return (law in (None, 'pd') and not float(values['kp_yaw_nm_rad'])
-            and not float(values['kd_yaw_nm_s_rad']))

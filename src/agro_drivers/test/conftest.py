@@ -16,7 +16,7 @@ import tty
 from pathlib import Path
 from typing import Any, Callable, Optional
 
-from agro_control import spinning
+from agro_common import spinning
 import pytest
 import rclpy
 from rclpy.context import Context
@@ -228,7 +228,7 @@ def refused(ros):
     ``match``, one line led by the node's name.
     """
     from agro_bringup.param_files import robot_overrides
-    from agro_control.param_spec import ParamError
+    from agro_common.param_spec import ParamError
     from rclpy.parameter import Parameter
 
     def check(node_class: Any, overrides: dict[str, Any], match: str, node_name: str,
@@ -242,7 +242,7 @@ def refused(ros):
     return check
 
 
-# --- independent UM7 device side (does not use agro_drivers.um7_codec) -----------------------
+# --- independent UM7 device side (does not use agro_drivers.um7.codec) -----------------------
 def um7_packet(address: int, data: bytes = b'', batch: Optional[bool] = None,
                cf: bool = False) -> bytes:
     """Build a UM7 packet from the datasheet layout (DS p31-34), for emulators."""
@@ -452,7 +452,7 @@ def odrive_factory(pty_factory):
     return make
 
 
-# --- SBUS source (independent of agro_drivers.sbus_codec) ----------------------------------
+# --- SBUS source (independent of agro_drivers.sbus.codec) ----------------------------------
 def sbus_frame(channels, flags: int = 0) -> bytes:
     """25 bytes: 0x0F, 16 x 11 bits LSB first, flags, 0x00 (bolderflight/sbus)."""
     bits = 0
@@ -498,8 +498,8 @@ class ActuatorGraph:
     """
 
     def __init__(self, ros: RosHarness) -> None:
-        from agro_control.interfaces import (COMMAND_QOS, LATCHED_QOS, MODE_TOPIC,
-                                             STEERING_COMMAND_TOPIC, WHEEL_COMMAND_TOPIC)
+        from agro_common.interfaces import (COMMAND_QOS, LATCHED_QOS, MODE_TOPIC,
+                                            STEERING_COMMAND_TOPIC, WHEEL_COMMAND_TOPIC)
         from agro_msgs.msg import Mode, SteeringCommand, WheelCommand
         self._ros = ros
         self._Mode = Mode

@@ -1,14 +1,14 @@
 """rc_bridge against an SBUS source on a pty and a fake arm service."""
 from __future__ import annotations
 
-from agro_control.interfaces import ARM_SERVICE, CMD_VEL_TOPIC, COMMAND_QOS
+from agro_common.interfaces import ARM_SERVICE, CMD_VEL_TOPIC, COMMAND_QOS
 from geometry_msgs.msg import Twist
 import pytest
 from rclpy.parameter import Parameter
 from std_srvs.srv import SetBool
 
 
-from agro_drivers.rc_node import RcBridge
+from agro_drivers.sbus.node import RcBridge
 
 LOW, HIGH = 172, 1811                            # FrSky -100 % / +100 %
 ARM_CH = 4

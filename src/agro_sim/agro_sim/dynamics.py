@@ -34,8 +34,8 @@ import numpy as np
 
 from agro_control.number_fields import NumberFields
 from agro_control.wheel_mode import WheelMode
-from agro_control.robot_model import RobotParams, STANDARD_GRAVITY_M_S2
-from agro_control.rotations import quat_multiply, quat_to_matrix
+from agro_common.robot_model import RobotParams, STANDARD_GRAVITY_M_S2
+from agro_common.rotations import quat_multiply, quat_to_matrix
 from agro_sim.terrain import Terrain
 
 PAD_NEWTON_STEPS = 4   # tyre/foam split of a wheel's penetration into the pad (fixed count)
@@ -316,10 +316,10 @@ class Dynamics:
                            target: np.ndarray, dt_s: float) -> np.ndarray:
         """Steering acceleration [rad/s^2] of a hobby servo tracking ``target``.
 
-        The law of :mod:`agro_control.servo_model`, the one the servo driver's estimate
+        The law of :mod:`agro_common.servo_model`, the one the servo driver's estimate
         runs.
         """
-        from agro_control import servo_model
+        from agro_common import servo_model
         limits = servo_model.ServoLimits.from_robot(self.robot,
                                                     self.contact.servo_position_gain_1_s)
         return servo_model.acceleration(limits, delta, delta_dot, target, dt_s)
@@ -407,7 +407,7 @@ class Dynamics:
     # ----------------------------------------------------------------- the foam pad
     def _foam_wheel(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Foam force [N] under one wheel compressing the foam by x [m], and its slope."""
-        pad = self.terrain.pad
+        pad = self.terrain.pad_params
         r, w = self.r_wheel_m, pad.tyre_width_m
         sig, dsig = pad.stress_pa(x / pad.thickness_m)
         xr = np.clip(x, 0.0, r)
@@ -425,7 +425,7 @@ class Dynamics:
         part has a potential), the foam's hysteresis on its share of the rate and the
         tyre's damping on the rest.
         """
-        cp, pad = self.contact, self.terrain.pad
+        cp, pad = self.contact, self.terrain.pad_params
         kt = cp.stiffness_n_m
         d = np.maximum(d, 0.0)
         x = d.copy()
@@ -445,7 +445,7 @@ class Dynamics:
 
         Its share of the underside's area, with the foam's hysteresis.
         """
-        pad = self.terrain.pad
+        pad = self.terrain.pad_params
         sig, _ = pad.stress_pa(np.maximum(d, 0.0) / pad.thickness_m)
         r = pad.unloading_ratio
         hyst = 0.5 * (1.0 + r) + 0.5 * (1.0 - r) * np.tanh(rate / pad.hysteresis_speed_m_s)

@@ -15,11 +15,11 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from typing import Any, Mapping, Optional, Sequence
+from typing import Any, Mapping, Optional, Sequence, Union
 
 import numpy as np
 
-from agro_control.param_spec import Param, ParamError, validate
+from agro_common.param_spec import Param, ParamError, validate
 
 WHEEL_NAMES: tuple[str, ...] = ('front_right', 'front_left', 'rear_left', 'rear_right')
 """Wheel order everywhere: arrays, joint names, ODrive axes."""
@@ -147,7 +147,7 @@ class RobotParams:
         """Build from a flat mapping of field name to value.
 
         Each value is checked against :data:`ROBOT_PARAMS`. A missing, unknown, non-finite or
-        out-of-range value raises :class:`~agro_control.param_spec.ParamError`, one line naming
+        out-of-range value raises :class:`~agro_common.param_spec.ParamError`, one line naming
         ``robot.<name>``.
         """
         checked = validate(ROBOT_PARAMS, values, prefix=ROBOT_PREFIX)
@@ -161,7 +161,11 @@ class RobotParams:
                 for k, v in dataclasses.asdict(self).items()}
 
 
-def as_array(values: Sequence[float], n: int = 4) -> np.ndarray:
+Floats = Union[Sequence[float], np.ndarray]
+"""Numbers given as a sequence or a numpy array (what :func:`as_array` takes)."""
+
+
+def as_array(values: Floats, n: int = 4) -> np.ndarray:
     """Return a float array of exactly ``n`` values, or ValueError naming what was wrong."""
     arr = np.asarray(values, dtype=float)
     if arr.shape != (n,):

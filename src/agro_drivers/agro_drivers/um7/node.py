@@ -5,7 +5,7 @@ on every (re)connect, parses the stream, answers service commands and hands stam
 samples to the node through a queue and a guard condition, so the executor never blocks
 on the port and publishing happens in the executor thread. What a packet becomes (frames,
 dropped non-finite values, orientation freshness, the accel-unit check) is
-:class:`agro_drivers.um7_core.Um7Core`; frames: see um7_codec.
+:class:`agro_drivers.um7.core.Um7Core`; frames: see um7_codec.
 """
 from __future__ import annotations
 
@@ -13,13 +13,13 @@ import math
 from typing import Any, Optional
 
 import numpy as np
-from agro_control.interfaces import (IMU_FRAME, IMU_RESET_EKF_SERVICE,
-                                     IMU_RPY_TOPIC, IMU_TEMPERATURE_TOPIC, IMU_TOPIC,
-                                     IMU_ZERO_GYROS_SERVICE, SENSOR_QOS)
-from agro_control.node_main import run_node
-from agro_control.param_spec import Param, ParamError
-from agro_control.robot_model import STANDARD_GRAVITY_M_S2
-from agro_control.ros_params import declare_params, named_param_errors, refuse_undeclared
+from agro_common.interfaces import (IMU_FRAME, IMU_RESET_EKF_SERVICE,
+                                    IMU_RPY_TOPIC, IMU_TEMPERATURE_TOPIC, IMU_TOPIC,
+                                    IMU_ZERO_GYROS_SERVICE, SENSOR_QOS)
+from agro_common.node_main import run_node
+from agro_common.param_spec import Param, ParamError
+from agro_common.robot_model import STANDARD_GRAVITY_M_S2
+from agro_common.ros_params import declare_params, named_param_errors, refuse_undeclared
 from geometry_msgs.msg import Vector3Stamped
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
@@ -27,10 +27,11 @@ from rclpy.time import Time
 from sensor_msgs.msg import Imu, Temperature
 from std_srvs.srv import Trigger
 
-from agro_drivers import ros_common, um7_codec as codec
+from agro_drivers import ros_common
+from agro_drivers.um7 import codec
 from agro_drivers.serial_link import SerialLink
-from agro_drivers.um7_core import AccelUnitCheck, ImuSample, Um7Core, link_budget
-from agro_drivers.um7_device import (COMMAND_TRIES, ACCEL_UNITS, RATE_MIN_HZ, QUEUE_MAX,
+from agro_drivers.um7.core import AccelUnitCheck, ImuSample, Um7Core, link_budget
+from agro_drivers.um7.device import (COMMAND_TRIES, ACCEL_UNITS, RATE_MIN_HZ, QUEUE_MAX,
                                      Um7Config, Um7Device)
 
 _BAUDS = ', '.join(str(b) for b in codec.BAUD_CODES)

@@ -3,7 +3,7 @@
 Name, type, default, range, unit and description in one place (no ROS imports).
 
 Each node keeps one table ``{name: Param(...)}`` in the package that owns it. The table is
-what the node declares (:func:`agro_control.ros_params.declare_params`), what checks every
+what the node declares (:func:`agro_common.ros_params.declare_params`), what checks every
 value at start (a one-line :class:`ParamError` naming the parameter), and what the tables of
 docs/PARAMETERS.md are made from (:func:`markdown_table`). YAML files only override.
 """
@@ -76,14 +76,20 @@ class Param:
             self.check('<default>', self.default)
 
     @property
+    def type_name(self) -> str:
+        """The parameter's type, one of :data:`TYPES` (given, or inferred from the default)."""
+        assert self.type is not None   # __post_init__ sets it
+        return self.type
+
+    @property
     def is_array(self) -> bool:
         """Whether the parameter is an array."""
-        return self.type.endswith('[]')
+        return self.type_name.endswith('[]')
 
     @property
     def element_type(self) -> str:
         """The scalar type (of the elements, for an array)."""
-        return self.type[:-2] if self.is_array else self.type
+        return self.type_name[:-2] if self.is_array else self.type_name
 
     def range_text(self) -> str:
         """Return the allowed values, for messages and the docs ('' when anything goes)."""

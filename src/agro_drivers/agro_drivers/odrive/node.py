@@ -20,21 +20,22 @@ from __future__ import annotations
 import math
 from typing import Any, Optional
 
-from agro_control.diagnostic_names import hardware_id
-from agro_control.interfaces import (COMMAND_QOS, SENSOR_QOS,
-                                     WHEEL_COMMAND_TOPIC, WHEEL_STATE_TOPIC)
-from agro_control.node_main import run_node
-from agro_control.param_spec import Param, ParamError
-from agro_control.robot_model import WHEEL_NAMES
-from agro_control.ros_params import (declare_params, declare_robot_params,
-                                     named_param_errors, refuse_undeclared)
+from agro_common.diagnostic_names import hardware_id
+from agro_common.interfaces import (COMMAND_QOS, SENSOR_QOS,
+                                    WHEEL_COMMAND_TOPIC, WHEEL_STATE_TOPIC)
+from agro_common.node_main import run_node
+from agro_common.param_spec import Param, ParamError
+from agro_common.robot_model import WHEEL_NAMES
+from agro_common.ros_params import (declare_params, declare_robot_params,
+                                    named_param_errors, refuse_undeclared)
 from agro_msgs.msg import WheelCommand
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 
-from agro_drivers import command_check, odrive_codec as codec, ros_common
+from agro_drivers import command_check, ros_common
+from agro_drivers.odrive import codec
 from agro_drivers.command_gate import CommandGate
-from agro_drivers.odrive_device import QUEUE_MAX, AxisFeedback, OdriveConfig, OdriveDevice
+from agro_drivers.odrive.device import QUEUE_MAX, AxisFeedback, OdriveConfig, OdriveDevice
 from agro_drivers.serial_link import SerialLink
 
 LOG_THROTTLE_S = 1.0
