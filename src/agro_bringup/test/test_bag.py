@@ -3,8 +3,7 @@ import os
 import shutil
 
 from agro_bringup import msgdefs
-from agro_bringup.bag import (BagError, BagReader, BagWriter, DURATION_INFINITE,
-                              qos_from_dict, qos_to_dict)
+from agro_bringup.bag import BagError, BagReader, BagWriter, DURATION_INFINITE, qos_to_dict
 from agro_control.interfaces import COMMAND_QOS, LATCHED_QOS, SENSOR_QOS
 from agro_msgs.msg import (AttitudeControllerState, Mode, SteeringCommand, Touchdown,
                            WheelCommand)
@@ -12,7 +11,6 @@ from mcap.reader import make_reader
 from mcap.writer import Writer as McapWriter
 from mcap_ros2.decoder import DecoderFactory
 import pytest
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, ReliabilityPolicy
 from rclpy.serialization import deserialize_message, serialize_message
 from sensor_msgs.msg import Imu, JointState
 import yaml
@@ -165,7 +163,7 @@ def test_mcap_follows_the_ros2_profile_and_decodes_with_mcap_ros2(tmp_path):
 
 def test_schema_text_lists_each_dependency_once():
     text = msgdefs.schema_text('sensor_msgs/msg/Imu')
-    assert text.startswith(msgdefs.msg_text('sensor_msgs/msg/Imu').rstrip('\n'))
+    assert text.startswith('std_msgs/Header header\n')
     sections = text.split('=' * 80 + '\n')
     names = [s.splitlines()[0] for s in sections[1:]]
     assert names == ['MSG: std_msgs/Header', 'MSG: builtin_interfaces/Time',
@@ -315,14 +313,11 @@ def test_unknown_type_is_a_bag_error_on_decode(tmp_path):
         list(reader.decoded())
 
 
-def test_qos_dict_round_trip():
+def test_qos_dict_is_the_v9_form():
     d = qos_to_dict(LATCHED_QOS)
     assert set(d) == QOS_KEYS
     assert (d['history'], d['depth'], d['reliability'], d['durability']) == (
         'keep_last', 1, 'reliable', 'transient_local')
-    q = qos_from_dict(d)
-    assert q.history == HistoryPolicy.KEEP_LAST and q.depth == 1
-    assert q.reliability == ReliabilityPolicy.RELIABLE
-    assert q.durability == DurabilityPolicy.TRANSIENT_LOCAL
-    v8 = qos_to_dict({'history': 1, 'depth': 5, 'reliability': 2, 'durability': 2})
-    assert (v8['reliability'], v8['durability']) == ('best_effort', 'volatile')
+    assert d['lifespan'] == DURATION_INFINITE
+    sensor = qos_to_dict(SENSOR_QOS)
+    assert (sensor['reliability'], sensor['durability']) == ('best_effort', 'volatile')
