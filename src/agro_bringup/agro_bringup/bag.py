@@ -1,17 +1,16 @@
-"""rosbag2 bags (metadata.yaml v9 + MCAP, sqlite3 read) through the libraries.
+"""rosbag2 bags (metadata.yaml v9, MCAP; sqlite3 read) through the libraries.
 
 ``mcap.writer.Writer`` writes the MCAP records, ``rosbags.rosbag2.Reader`` reads every intact
-file (MCAP or sqlite3), ``rosbags``' typestore makes the schemas (:mod:`.msgdefs`). What is
-ours is what neither does (docs/BAGS.md): split files that a crash leaves complete, a
-:meth:`BagWriter.flush` durable at any moment (with metadata.yaml rewritten atomically), and
-damage recovery: an MCAP file cut short or damaged is read record by record around the damage
-(:class:`McapSalvage`), and :func:`recover_bag` rewrites it complete.
+file (MCAP, sqlite3), rosbags' typestore makes the schemas (:mod:`.msgdefs`). Ours is what
+they do not do (docs/BAGS.md): split files a crash leaves complete, :meth:`BagWriter.flush`
+durable at any moment (metadata.yaml rewritten atomically), and damage recovery: an MCAP
+file cut short or damaged is read around the damage (:class:`McapSalvage`) and
+:func:`recover_bag` rewrites it complete.
 
     with BagWriter('run1', max_file_duration_s=10.0) as bag:
         bag.add_topic('/imu/data', 'sensor_msgs/msg/Imu', [SENSOR_QOS], type_hash='RIHS01_..')
         bag.write('/imu/data', serialize_message(imu), log_time_ns)
         bag.flush()           # durable: a crash (even SIGKILL) loses nothing written so far
-
     reader = BagReader('run1')             # a bag directory, an .mcap or a .db3 file
     for topic, type_name, cdr, t_ns in reader.messages(['/imu/data']): ...
     for topic, msg, t_ns in reader.decoded(): ...   # rclpy messages, in log-time order
@@ -22,7 +21,6 @@ Every failure to read or write a bag is a :class:`BagError` with a one-line mess
 from __future__ import annotations
 
 import dataclasses
-import datetime
 import heapq
 import io
 import json
@@ -35,9 +33,9 @@ from collections.abc import Iterable, Iterator, Sequence
 from pathlib import Path
 from typing import Any, Callable, Optional
 
+from mcap import records as rec
 from mcap.data_stream import ReadDataStream
 from mcap.opcode import Opcode
-from mcap import records as rec
 from mcap.stream_reader import breakup_chunk
 from mcap.writer import CompressionType, Writer as McapWriter
 from rosbags.interfaces import (Qos, QosDurability, QosHistory, QosLiveliness, QosReliability,
@@ -53,8 +51,12 @@ MAGIC = b'\x89MCAP0\r\n'
 DURATION_INFINITE = {'sec': 9223372036, 'nsec': 854775807}
 """rmw's "infinite" duration, as rosbag2 records unset deadline/lifespan/lease."""
 CHANNEL_IDS_KEY = 'agro.mcap_channel_ids'
-"""metadata.yaml ``custom_data`` key: the MCAP channel id of each topic (JSON, the same in
-every file), so messages whose Channel record was in a damaged chunk are still placed."""
+"""metadata.yaml ``custom_data`` key: each topic's MCAP channel id (JSON, the same in every
+file), so messages whose Channel record was in a damaged chunk are still placed."""
+_PARSERS = {int(getattr(Opcode, n.upper())): getattr(rec, ''.join(map(str.title, n.split('_'))))
+            for n in ('header', 'footer', 'schema', 'channel', 'message', 'chunk',
+                      'message_index', 'chunk_index', 'attachment', 'attachment_index',
+                      'statistics', 'metadata', 'metadata_index', 'summary_offset', 'data_end')}
 
 
 class BagError(Exception):
@@ -63,8 +65,6 @@ class BagError(Exception):
 
 @dataclasses.dataclass
 class TopicInfo:
-    """What a bag says about one topic."""
-
     name: str
     type_name: str                      # 'pkg/msg/Type'
     offered_qos_profiles: list[dict[str, Any]] = dataclasses.field(default_factory=list)
@@ -72,35 +72,41 @@ class TopicInfo:
     type_description_hash: str = ''     # 'RIHS01_<64 hex>' as rosbag2 records it, or ''
 
 
-def _qos_time(duration: Any) -> QosTime:
-    ns = int(duration.nanoseconds) if duration is not None else 0
-    return QosTime(*divmod(ns, 10 ** 9)) if ns else QosTime(*DURATION_INFINITE.values())
-
-
 def qos_to_dict(p: Any) -> dict[str, Any]:
-    """Return an rclpy ``QoSProfile`` as metadata.yaml v9 writes it (rosbags' dump_qos_v9)."""
+    """Return an rclpy ``QoSProfile`` as metadata.yaml v9 has it (rosbags' dump_qos_v9)."""
+    def time(d: Any) -> QosTime:
+        ns = int(d.nanoseconds) if d is not None else 0
+        return QosTime(*divmod(ns, 10 ** 9)) if ns else QosTime(*DURATION_INFINITE.values())
     return dump_qos_v9([Qos(
         QosHistory(int(p.history)), int(p.depth), QosReliability(int(p.reliability)),
-        QosDurability(int(p.durability)), _qos_time(p.deadline), _qos_time(p.lifespan),
-        QosLiveliness(int(p.liveliness)), _qos_time(p.liveliness_lease_duration),
+        QosDurability(int(p.durability)), time(p.deadline), time(p.lifespan),
+        QosLiveliness(int(p.liveliness)), time(p.liveliness_lease_duration),
         bool(p.avoid_ros_namespace_conventions))])[0]
 
 
 def _qos_dicts(value: Any) -> list[dict[str, Any]]:
-    """v9 dicts of offered QoS profiles of any metadata version (rosbags' parse_qos)."""
+    """Return v9 dicts of offered QoS profiles: rosbags' ``Qos``, or any version's text."""
     try:
-        return dump_qos_v9(value if isinstance(value, list) and all(
-            isinstance(q, Qos) for q in value) else parse_qos(value))
+        return dump_qos_v9(value if value and isinstance(value[0], Qos) else parse_qos(value))
     except Exception:  # noqa: BLE001 - damaged QoS text: the topic is still read
         return []
 
 
-# --------------------------------------------------------------------------------------
-# metadata.yaml: ours, as the writer rewrites it at every flush (rosbags' at close only)
+def _check_regular(path: str) -> None:
+    """BagError unless ``path`` is a regular file (a FIFO or a device would block)."""
+    try:
+        if not stat.S_ISREG(os.stat(path).st_mode):
+            raise BagError(f'{path} is not a regular file')
+    except OSError as e:
+        raise BagError(f'cannot open {path}: {e.strerror}') from None
+
+
+# metadata.yaml: ours (rosbags' Writer writes it at close only, its Reader needs every file
+# intact to read it); rewritten at every flush, so a killed recorder leaves a current one
 
 @dataclasses.dataclass
 class FileStat:
-    path: str                       # relative to the bag directory
+    path: str                           # relative to the bag directory
     start_ns: Optional[int] = None
     end_ns: Optional[int] = None
     message_count: int = 0
@@ -114,12 +120,10 @@ class FileStat:
 def metadata_document(topics: Iterable[TopicInfo], files: Sequence[FileStat],
                       custom_data: Optional[dict[str, str]] = None) -> dict[str, Any]:
     """Return the metadata.yaml content (version 9) of an MCAP bag."""
-    starts = [f.start_ns for f in files if f.start_ns is not None]
-    start = min(starts, default=0)
+    start = min((f.start_ns for f in files if f.start_ns is not None), default=0)
     end = max((f.end_ns for f in files if f.end_ns is not None), default=start)
     return {'rosbag2_bagfile_information': {
-        'version': 9, 'storage_identifier': 'mcap',
-        'duration': {'nanoseconds': end - start},
+        'version': 9, 'storage_identifier': 'mcap', 'duration': {'nanoseconds': end - start},
         'starting_time': {'nanoseconds_since_epoch': start},
         'message_count': sum(f.message_count for f in files),
         'topics_with_message_count': [{'topic_metadata': {
@@ -129,12 +133,10 @@ def metadata_document(topics: Iterable[TopicInfo], files: Sequence[FileStat],
             'message_count': t.message_count} for t in topics],
         'compression_format': '', 'compression_mode': '',
         'relative_file_paths': [f.path for f in files],
-        'files': [{'path': f.path,
-                   'starting_time': {'nanoseconds_since_epoch': f.start_ns or 0},
+        'files': [{'path': f.path, 'starting_time': {'nanoseconds_since_epoch': f.start_ns or 0},
                    'duration': {'nanoseconds': (f.end_ns or 0) - (f.start_ns or 0)},
                    'message_count': f.message_count} for f in files],
-        'custom_data': dict(custom_data) if custom_data else None,
-        'ros_distro': 'jazzy'}}
+        'custom_data': dict(custom_data) if custom_data else None, 'ros_distro': 'jazzy'}}
 
 
 def write_metadata(bag_dir: str, document: dict[str, Any]) -> None:
@@ -155,13 +157,33 @@ def write_metadata(bag_dir: str, document: dict[str, Any]) -> None:
         raise
 
 
-# --------------------------------------------------------------------------------------
-# Writing
+def read_metadata(meta: str) -> tuple[str, list[str], dict[str, TopicInfo], Optional[int],
+                                      dict[int, tuple[str, str]]]:
+    """Return (storage, file names, topics, start [ns], {channel id: (topic, type)})."""
+    try:
+        _check_regular(meta)
+        with open(meta, encoding='utf-8') as f:
+            info = yaml.safe_load(f)['rosbag2_bagfile_information']
+        listed = {t['topic_metadata']['name']: TopicInfo(
+            t['topic_metadata']['name'], str(t['topic_metadata']['type']),
+            _qos_dicts(t['topic_metadata'].get('offered_qos_profiles')),
+            int(t.get('message_count', 0)),
+            str(t['topic_metadata'].get('type_description_hash') or ''))
+            for t in info.get('topics_with_message_count') or []}
+        ids = json.loads((info.get('custom_data') or {}).get(CHANNEL_IDS_KEY) or '{}')
+        return (str(info.get('storage_identifier', '')),
+                [os.path.basename(str(p)) for p in info.get('relative_file_paths') or []],
+                listed, int((info.get('starting_time') or {}).get('nanoseconds_since_epoch', 0))
+                or None, {int(k): (v, listed[v].type_name) for k, v in ids.items() if v in listed})
+    except (OSError, BagError, UnicodeDecodeError, yaml.YAMLError, KeyError, TypeError,
+            AttributeError, ValueError):
+        raise BagError(f'{meta} is not a rosbag2 metadata file') from None
+
 
 class _McapOut:
     """One MCAP file written by the mcap library (ros2 profile, CRCs, uncompressed chunks)."""
 
-    def __init__(self, path: str, chunk_size_bytes: int) -> None:
+    def __init__(self, path: str, chunk_size_bytes: int = 1 << 20) -> None:
         try:
             self.file = open(path, 'wb')
         except OSError as e:
@@ -173,13 +195,12 @@ class _McapOut:
         self.channel_ids: dict[str, int] = {}
 
     def add_channel(self, topic: str, schema: rec.Schema, encoding: str,
-                    metadata: dict[str, str]) -> int:
+                    metadata: dict[str, str]) -> None:
         if schema.name not in self.schema_ids:
             self.schema_ids[schema.name] = self.writer.register_schema(
                 schema.name, schema.encoding, schema.data)
         self.channel_ids[topic] = self.writer.register_channel(
             topic, encoding, self.schema_ids[schema.name], metadata)
-        return self.channel_ids[topic]
 
     def sync(self) -> None:
         self.writer.flush()
@@ -197,11 +218,10 @@ class _McapOut:
 class BagWriter:
     """Writes one rosbag2 bag directory: ``metadata.yaml`` (v9) and ``<dirname>_<n>.mcap``.
 
-    Every :meth:`flush` writes the MCAP chunk in progress, fsyncs the file and rewrites
-    metadata.yaml atomically, so a process killed at any moment leaves a bag holding every
-    message written before its last flush. With ``max_file_duration_s`` a message logged
-    that long after the first one of the current file starts a new file; the finished one
-    gets its summary (complete for every tool). :meth:`close` finishes the last file.
+    :meth:`flush` writes the chunk in progress, fsyncs and rewrites metadata.yaml, so a
+    process killed at any moment leaves every message written before its last flush. With
+    ``max_file_duration_s`` a message logged that long after the first one of the current
+    file starts a new file; the finished one gets its summary (complete for every tool).
 
     :param path_dir: the bag directory to create; it must not exist, or be empty.
     :param chunk_size_bytes: a chunk is also written when it grows past this size.
@@ -211,7 +231,6 @@ class BagWriter:
     def __init__(self, path_dir: str | os.PathLike[str], chunk_size_bytes: int = 1 << 20,
                  max_file_duration_s: Optional[float] = None) -> None:
         self.path = os.path.abspath(os.fspath(path_dir))
-        self._name = os.path.basename(self.path.rstrip(os.sep))
         if os.path.lexists(self.path) and (not os.path.isdir(self.path)
                                            or os.listdir(self.path)):
             what = 'is not empty' if os.path.isdir(self.path) else 'is not a directory'
@@ -228,7 +247,7 @@ class BagWriter:
         self._ids: dict[str, int] = {}
         self.message_count = 0
         self._closed = False
-        self._open_next_file()
+        self._next_file()
 
     def has_topic(self, name: str) -> bool:
         return name in self._topics
@@ -255,11 +274,10 @@ class BagWriter:
             return
         profiles = [qos_to_dict(p) for p in qos_profiles]
         type_hash = '' if type_hash == 'INVALID' else str(type_hash or '')
-        self._topics[name] = (
-            TopicInfo(name, type_name, profiles, 0, type_hash),
-            rec.Schema(id=0, name=type_name, encoding='ros2msg', data=text.encode()),
-            {'offered_qos_profiles': yaml.safe_dump(profiles, sort_keys=False),
-             'topic_type_hash': type_hash})
+        self._topics[name] = (TopicInfo(name, type_name, profiles, 0, type_hash),
+                              rec.Schema(0, text.encode(), 'ros2msg', type_name),
+                              {'offered_qos_profiles': yaml.safe_dump(profiles, sort_keys=False),
+                               'topic_type_hash': type_hash})
         self._register(name)
 
     def write(self, topic: str, cdr_bytes: bytes, log_time_ns: int,
@@ -268,14 +286,12 @@ class BagWriter:
         self._check_open()
         if topic not in self._topics:
             raise BagError(f'topic {topic} was not added to the bag')
-        if self._out is None:
-            raise BagError(f'bag {self.path}: its next file could not be opened')
-        t_ns = int(log_time_ns)
-        first = self._files[-1].start_ns
+        t_ns, first = int(log_time_ns), self._files[-1].start_ns
         if self._max_file_ns and first is not None and t_ns - first >= self._max_file_ns:
             self._finish_file()
-            self._open_next_file()
-        assert self._out is not None
+            self._next_file()
+        if self._out is None:
+            raise BagError(f'bag {self.path}: its next file could not be opened')
         info = self._topics[topic][0]
         self._out.writer.add_message(
             self._out.channel_ids[topic], log_time=t_ns, data=bytes(cdr_bytes),
@@ -286,7 +302,7 @@ class BagWriter:
         self.message_count += 1
 
     def flush(self) -> None:
-        """Make every message written so far durable, then rewrite metadata.yaml.
+        """Make everything written so far durable, then rewrite metadata.yaml.
 
         :raises OSError: the disk refused the data (it stays buffered for the next flush).
         """
@@ -316,16 +332,16 @@ class BagWriter:
 
     def _register(self, name: str) -> None:
         assert self._out is not None
-        self._ids[name] = self._out.add_channel(name, self._topics[name][1], 'cdr',
-                                                self._topics[name][2])
+        self._out.add_channel(name, self._topics[name][1], 'cdr', self._topics[name][2])
+        self._ids[name] = self._out.channel_ids[name]
 
     def _finish_file(self) -> None:
         out, self._out = self._out, None
         if out is not None:
             out.finish(self.metadata())
 
-    def _open_next_file(self) -> None:
-        name = f'{self._name}_{len(self._files)}.mcap'
+    def _next_file(self) -> None:
+        name = f'{os.path.basename(self.path.rstrip(os.sep))}_{len(self._files)}.mcap'
         self._out = _McapOut(os.path.join(self.path, name), self._chunk_size)
         self._files.append(FileStat(name))
         for topic in self._topics:
@@ -337,17 +353,7 @@ class BagWriter:
             raise BagError(f'bag {self.path} is closed')
 
 
-# --------------------------------------------------------------------------------------
 # Damage recovery: an MCAP file read record by record with the mcap library's parsers
-
-_PARSERS = {int(Opcode[name]): getattr(rec, cls) for name, cls in (
-    ('HEADER', 'Header'), ('FOOTER', 'Footer'), ('SCHEMA', 'Schema'), ('CHANNEL', 'Channel'),
-    ('MESSAGE', 'Message'), ('CHUNK', 'Chunk'), ('MESSAGE_INDEX', 'MessageIndex'),
-    ('CHUNK_INDEX', 'ChunkIndex'), ('ATTACHMENT', 'Attachment'),
-    ('ATTACHMENT_INDEX', 'AttachmentIndex'), ('STATISTICS', 'Statistics'),
-    ('METADATA', 'Metadata'), ('METADATA_INDEX', 'MetadataIndex'),
-    ('SUMMARY_OFFSET', 'SummaryOffset'), ('DATA_END', 'DataEnd'))}
-
 
 class _Damage(Exception):
     pass
@@ -359,51 +365,41 @@ def _parse(opcode: int, content: bytes) -> list[Any]:
     try:
         cls = _PARSERS[opcode]
         record = cls.read(stream, len(content)) if cls is rec.Message else cls.read(stream)
-    except Exception as e:  # struct.error, EndOfFile, UnicodeDecodeError...
-        raise _Damage(f'it does not parse ({type(e).__name__})') from None
-    if stream.count != len(content):
-        raise _Damage('its length fields disagree')
-    if opcode != Opcode.CHUNK:
-        return [record]
-    try:
+        if stream.count != len(content):
+            raise _Damage('its length fields disagree')
+        if opcode != Opcode.CHUNK:
+            return [record]
         raw = decompress(record.data, record.compression, record.uncompressed_size, 0)
-    except Exception as e:  # noqa: BLE001 - rosbags' decompressors raise various types
-        raise _Damage(f'{e}'.rstrip('.')) from None
-    if record.uncompressed_crc and zlib.crc32(raw) != record.uncompressed_crc:
-        raise _Damage('CRC mismatch')
-    try:
+        if record.uncompressed_crc and zlib.crc32(raw) != record.uncompressed_crc:
+            raise _Damage('CRC mismatch')
         return breakup_chunk(dataclasses.replace(record, compression='', data=raw))
-    except Exception as e:  # noqa: BLE001
-        raise _Damage(f'its content does not parse ({type(e).__name__})') from None
+    except _Damage:
+        raise
+    except Exception as e:  # noqa: BLE001 - struct.error, EndOfFile, decompressors' errors
+        raise _Damage(f'it does not parse ({type(e).__name__})') from None
 
 
 def summary_intact(path: str) -> bool:
     """Tell whether an MCAP file ends with a footer whose summary CRC matches."""
     with open(path, 'rb') as f:
         size = f.seek(0, os.SEEK_END)
-        if size < 2 * len(MAGIC) + 29:
-            return False
-        f.seek(size - 37)
+        f.seek(max(size - 37, 0))
         end = f.read(37)
-        start, _, crc = struct.unpack_from('<QQI', end, 9)
-        if end[:9] != b'\x02\x14' + bytes(7) or end[29:] != MAGIC or \
-                not (start == 0 or 8 <= start <= size - 37):
+        if size < 53 or end[:9] != b'\x02\x14' + bytes(7) or end[29:] != MAGIC:
             return False
+        start, _, crc = struct.unpack_from('<QQI', end, 9)
         f.seek(start)
-        return start == 0 or crc == 0 or crc == zlib.crc32(f.read(size - 37 - start)
-                                                          + end[:25])
+        return start == 0 or 8 <= start <= size - 37 and crc in (0, zlib.crc32(
+            f.read(size - 37 - start) + end[:25]))
 
 
 class McapSalvage:
     """One MCAP file read in file order around damage (a crash, a bad disk, a bad copy).
 
-    A chunk that fails its CRC, decompression or parsing costs that chunk, with a note
-    naming it; bytes that are not a record are skipped up to the next intact chunk; a file
-    cut short is read up to its last complete record.
-
-    :param note: called with one line per problem found.
-    :param known: {channel id: (topic, type)} from metadata.yaml, for messages whose Channel
-        record was lost with a damaged chunk.
+    A chunk failing its CRC, decompression or parsing costs that chunk, with a note naming
+    it; bytes that are not a record are skipped up to the next intact chunk; a file cut
+    short is read up to its last complete record. ``known``: {channel id: (topic, type)}
+    from metadata.yaml, for messages whose Channel record was lost with a damaged chunk.
     """
 
     def __init__(self, path: str, note: Callable[[str], None] = lambda text: None,
@@ -417,8 +413,7 @@ class McapSalvage:
         self.counts: dict[int, int] = {}
         self.first_ns: Optional[int] = None
         self.last_ns: Optional[int] = None
-        self.ordered = True
-        self.truncated = self.damaged = self.complete = False
+        self.ordered, self.truncated, self.damaged, self.complete = True, False, False, False
         _check_regular(path)
         with open(path, 'rb') as f:
             self.size = f.seek(0, os.SEEK_END)
@@ -426,50 +421,38 @@ class McapSalvage:
             if f.read(8) != MAGIC:
                 raise BagError(f'{path} is not an MCAP file')
 
-    def _head(self, f: Any, pos: int) -> Optional[tuple[int, int]]:
-        """(opcode, length) of a record header at ``pos`` that can be real, else None."""
+    def _read(self, f: Any, pos: int, parse: bool = True) -> Optional[tuple[int, int, list]]:
+        """Return (opcode, length, records) at ``pos``, None: no record; _Damage: damaged."""
         f.seek(pos)
         head = f.read(9)
         if len(head) < 9:
             return None
         opcode, length = struct.unpack('<BQ', head)
-        fixed = {Opcode.FOOTER: 20, Opcode.DATA_END: 4}.get(opcode, length)
-        if opcode not in _PARSERS or length > self.size - pos - 9 or fixed != length or \
-                opcode == Opcode.FOOTER and pos + 37 != self.size:
+        if opcode not in _PARSERS or length > self.size - pos - 9 or opcode == Opcode.FOOTER \
+                and (length != 20 or pos + 37 != self.size) or opcode == Opcode.DATA_END \
+                and length != 4:
             return None
-        return opcode, length
-
-    def _read(self, f: Any, pos: int) -> Optional[tuple[int, int, list[Any]]]:
-        """(opcode, length, records) at ``pos``; None: no header there; _Damage: damaged."""
-        head = self._head(f, pos)
-        if head is None:
-            return None
-        f.seek(pos + 9)
-        return head[0], head[1], _parse(head[0], f.read(head[1]))
+        return opcode, length, _parse(opcode, f.read(length)) if parse else []
 
     def _next_chunk(self, f: Any, start: int) -> Optional[int]:
         """Return the offset of the next intact chunk at or after ``start``, or None."""
-        pos = start
-        while pos < self.size - 9:
+        for pos in range(start, self.size - 9, 1 << 20):
             f.seek(pos)
             block = f.read(1 << 20)
             i = block.find(b'\x06')
             while i != -1:
-                head = self._head(f, pos + i)
                 f.seek(pos + i + 9 + 28)
-                if head and head[0] == Opcode.CHUNK and f.read(4) in (
-                        b'\0\0\0\0', b'\3\0\0\0', b'\4\0\0\0'):   # '', 'lz4', 'zstd'
+                if f.read(4) in (b'\0\0\0\0', b'\3\0\0\0', b'\4\0\0\0'):  # '', lz4, zstd
                     try:
-                        self._read(f, pos + i)
-                        return pos + i
+                        if self._read(f, pos + i):
+                            return pos + i
                     except _Damage:
                         pass
                 i = block.find(b'\x06', i + 1)
-            pos += 1 << 20
         return None
 
     def records(self) -> Iterator[Any]:
-        """Yield the Schema, Channel and Message records (each chunk's sorted by log time)."""
+        """Yield the Schema, Channel and Message records, each chunk's sorted by log time."""
         self.counts, self.ordered, previous = {}, True, -1
         with open(self.path, 'rb') as f:
             pos = 8
@@ -479,9 +462,8 @@ class McapSalvage:
                 except _Damage as e:
                     got, why = None, str(e)
                 if got is None:
-                    nxt = self._next_chunk(f, pos + 1)
-                    head = self._head(f, pos)
-                    if why and nxt is None and head and self._ends(f, pos + 9 + head[1]):
+                    head, nxt = self._read(f, pos, parse=False), self._next_chunk(f, pos + 1)
+                    if nxt is None and why and head and self._intact(f, pos + 9 + head[1]):
                         nxt = pos + 9 + head[1]   # the last chunk: the summary follows
                     if nxt is None:
                         self.truncated = True
@@ -489,13 +471,16 @@ class McapSalvage:
                                  else f'at byte {self.size}, inside the record at byte {pos}')
                         last = '' if self.last_ns is None else \
                             f'; messages up to log time {self._time(self.last_ns)} were read'
-                        self._note(f'{self.name} is truncated {where} (no summary: it was '
-                                   f'not closed){last}')
-                        return
+                        return self._note(f'{self.name} is truncated {where} (no summary: '
+                                          f'it was not closed){last}')
                     self.damaged = True
                     if why and head and head[0] == Opcode.CHUNK:
+                        f.seek(pos + 9)
+                        t0, t1 = struct.unpack('<QQ', f.read(16))
+                        span = '' if t1 < t0 or t1 - t0 > 10 ** 13 or t0 < (self.first_ns or 0) \
+                            else f', messages logged {self._time(t0)} to {self._time(t1)}'
                         self._note(f'{self.name}: the chunk at byte {pos} is damaged ({why}) '
-                                   f'and was skipped{self._span(f, pos)}')
+                                   f'and was skipped{span}')
                     else:
                         self._note(f'{self.name}: bytes {pos} to {nxt} are damaged and were '
                                    'skipped')
@@ -507,34 +492,24 @@ class McapSalvage:
                     return
                 messages = sorted((r for r in inner if isinstance(r, rec.Message)),
                                   key=lambda m: m.log_time)
-                if messages and messages[0].log_time < previous:
-                    self.ordered = False
+                self.ordered &= not messages or messages[0].log_time >= previous
                 for r in inner:
-                    if isinstance(r, rec.Schema):
-                        self.schemas[r.id] = r
-                    elif isinstance(r, rec.Channel):
-                        self.channels[r.id] = r
                     if isinstance(r, (rec.Schema, rec.Channel)):
+                        (self.schemas if isinstance(r, rec.Schema) else self.channels)[r.id] = r
                         yield r
                 for m in messages:
                     self.counts[m.channel_id] = self.counts.get(m.channel_id, 0) + 1
-                    self.first_ns = min(m.log_time, self.first_ns or m.log_time)
+                    self.first_ns = min(m.log_time, m.log_time if self.first_ns is None
+                                        else self.first_ns)
                     self.last_ns = previous = max(m.log_time, self.last_ns or 0)
                     yield m
                 pos += 9 + length
 
-    def _ends(self, f: Any, pos: int) -> bool:
+    def _intact(self, f: Any, pos: int) -> bool:
         try:
             return bool(self._read(f, pos))
         except _Damage:
             return False
-
-    def _span(self, f: Any, pos: int) -> str:
-        f.seek(pos + 9)
-        t0, t1 = struct.unpack('<QQ', f.read(16))
-        if t1 < t0 or t1 - t0 > 10 ** 13 or self.first_ns is not None and t0 < self.first_ns:
-            return ''
-        return f', messages logged {self._time(t0)} to {self._time(t1)}'
 
     def channel(self, cid: int) -> Optional[rec.Channel]:
         """Return the channel of an id; from metadata.yaml when its record was lost."""
@@ -545,16 +520,14 @@ class McapSalvage:
         return self.channels.get(cid)
 
     def schema_name(self, channel: rec.Channel) -> str:
-        schema = self.schemas.get(channel.schema_id)
-        known = self.known.get(channel.id, ('', ''))
+        schema, known = self.schemas.get(channel.schema_id), self.known.get(channel.id, ('', ''))
         return schema.name if schema else known[1] if known[0] == channel.topic else ''
 
     def topics(self) -> dict[str, TopicInfo]:
         """Return the CDR topics of the last pass, with their message counts."""
         out: dict[str, TopicInfo] = {}
         for cid in sorted(set(self.channels) | set(self.counts)):
-            ch = self.channel(cid)
-            if ch is not None and ch.message_encoding == 'cdr':
+            if (ch := self.channel(cid)) is not None and ch.message_encoding == 'cdr':
                 info = out.setdefault(ch.topic, TopicInfo(
                     ch.topic, self.schema_name(ch),
                     _qos_dicts(ch.metadata.get('offered_qos_profiles')), 0,
@@ -563,51 +536,14 @@ class McapSalvage:
         return out
 
     def messages(self, wanted: Optional[set[str]] = None) -> Iterator[tuple[int, str, bytes]]:
-        """``(log_time_ns, topic, cdr)`` in log-time order (sorted in memory if unordered)."""
+        """Yield ``(log_time_ns, topic, cdr)`` in log-time order (sorted here if unordered)."""
         rows = ((m.log_time, ch.topic, m.data) for m in self.records()
                 if isinstance(m, rec.Message) and (ch := self.channel(m.channel_id))
                 and ch.message_encoding == 'cdr' and (wanted is None or ch.topic in wanted))
         yield from (rows if self.ordered else sorted(rows, key=lambda r: r[0]))
 
 
-# --------------------------------------------------------------------------------------
 # Reading
-
-def _check_regular(path: str) -> None:
-    """BagError unless ``path`` is a regular file (a FIFO or a device would block)."""
-    try:
-        if not stat.S_ISREG(os.stat(path).st_mode):
-            raise BagError(f'{path} is not a regular file')
-    except OSError as e:
-        raise BagError(f'cannot open {path}: {e.strerror}') from None
-
-
-def read_metadata(meta: str) -> tuple[str, list[str], dict[str, TopicInfo], Optional[int],
-                                      dict[int, tuple[str, str]]]:
-    """Return (storage, file names, topics, start time, channel ids) of a metadata.yaml.
-
-    Ours: rosbags' DirectoryReader reads it only together with every file of the bag, and
-    refuses them all when one lacks its summary (a killed recorder's).
-    """
-    try:
-        _check_regular(meta)
-        with open(meta, encoding='utf-8') as f:
-            info = yaml.safe_load(f)['rosbag2_bagfile_information']
-        names = [os.path.basename(str(p)) for p in info.get('relative_file_paths') or []]
-        listed = {t['topic_metadata']['name']: TopicInfo(
-            t['topic_metadata']['name'], str(t['topic_metadata']['type']),
-            _qos_dicts(t['topic_metadata'].get('offered_qos_profiles')),
-            int(t.get('message_count', 0)),
-            str(t['topic_metadata'].get('type_description_hash') or ''))
-            for t in info.get('topics_with_message_count') or []}
-        t0 = int((info.get('starting_time') or {}).get('nanoseconds_since_epoch', 0)) or None
-        ids = json.loads((info.get('custom_data') or {}).get(CHANNEL_IDS_KEY) or '{}')
-        known = {int(k): (v, listed[v].type_name) for k, v in ids.items() if v in listed}
-        return str(info.get('storage_identifier', '')), names, listed, t0, known
-    except (OSError, BagError, UnicodeDecodeError, yaml.YAMLError, KeyError, TypeError,
-            AttributeError, ValueError):
-        raise BagError(f'{meta} is not a rosbag2 metadata file') from None
-
 
 class _Source:
     """One file of a bag: read by rosbags when intact, else (or once it fails) salvaged."""
@@ -616,38 +552,30 @@ class _Source:
         self.path, self.kind, self._reader = path, kind, reader
         self.salvage: Optional[McapSalvage] = None
         self.failed = False
-        if kind == 'mcap' and not summary_intact(path):
-            self._salvage().records().close()
-            self.salvage = self._salvage()
-            self.topics = self._scan(self.salvage)
-            return
         try:
+            if kind == 'mcap' and not summary_intact(path):
+                raise ValueError('no intact summary')
             with RosbagsReader(Path(path)) as r:
-                self.topics = {}
+                self.topics: dict[str, TopicInfo] = {}
                 for c in r.connections:
                     if c.ext.serialization_format == 'cdr':
-                        info = self.topics.setdefault(c.topic, TopicInfo(
+                        self.topics.setdefault(c.topic, TopicInfo(
                             c.topic, c.msgtype, _qos_dicts(c.ext.offered_qos_profiles), 0,
-                            c.digest or ''))
-                        info.message_count += c.msgcount
+                            c.digest or '')).message_count += c.msgcount
                 self.start = r.start_time if r.message_count else None
                 self.end = r.end_time - 1 if r.message_count else None
         except Exception as e:  # noqa: BLE001 - rosbags refuses it: salvage what is there
             if kind != 'mcap':
                 raise BagError(f'{path} is not a readable sqlite3 bag ({e})') from None
-            self.salvage = self._salvage()
-            self.topics = self._scan(self.salvage)
+            self.salvage = reader._scanning = self._salvage()
+            for _ in self.salvage.records():
+                pass
+            self.start, self.end = self.salvage.first_ns, self.salvage.last_ns
+            self.topics = self.salvage.topics()
 
     def _salvage(self) -> McapSalvage:
-        return McapSalvage(self.path, self._reader._note, self._reader._time_text,
-                           self._reader._known)
-
-    def _scan(self, salvage: McapSalvage) -> dict[str, TopicInfo]:
-        self._reader._scanning = salvage
-        for _ in salvage.records():
-            pass
-        self.start, self.end = salvage.first_ns, salvage.last_ns
-        return salvage.topics()
+        r = self._reader
+        return McapSalvage(self.path, r._note, r._time_text, r._known)
 
     @property
     def truncated(self) -> bool:
@@ -690,9 +618,11 @@ class BagReader:
         self._t0: Optional[int] = None
         self._known: dict[int, tuple[str, str]] = {}
         self._scanning: Optional[McapSalvage] = None
+        self._sources: list[_Source] = []
         listed: dict[str, TopicInfo] = {}
         if not os.path.lexists(self.path):
             raise BagError(f'no such bag: {self.path}')
+        self.files = [self.path]
         if os.path.isdir(self.path):
             meta = os.path.join(self.path, 'metadata.yaml')
             names = sorted((n for n in os.listdir(self.path) if n.endswith(('.mcap', '.db3'))),
@@ -700,17 +630,13 @@ class BagReader:
             if os.path.lexists(meta):
                 storage, names, listed, self._t0, self._known = read_metadata(meta)
                 if storage not in ('mcap', 'sqlite3', ''):
-                    raise BagError(f"unsupported bag storage '{storage}' (mcap and sqlite3 "
-                                   'are)')
-                for name in names:
-                    if not os.path.lexists(os.path.join(self.path, name)):
-                        raise BagError(f'bag file missing: {os.path.join(self.path, name)}')
+                    raise BagError(f"unsupported bag storage '{storage}' (mcap, sqlite3 are)")
             if not names:
                 raise BagError(f'{self.path} is not a bag (no metadata.yaml, .mcap or .db3)')
             self.files = [os.path.join(self.path, n) for n in names]
-        else:
-            self.files = [self.path]
         for f in self.files:
+            if not os.path.lexists(f):
+                raise BagError(f'bag file missing: {f}')
             _check_regular(f)
         kinds = {_storage_of(f) for f in self.files}
         if len(kinds) != 1 or '' in kinds:
@@ -718,31 +644,23 @@ class BagReader:
         self.storage_identifier = kinds.pop()
         self._sources = [_Source(f, self.storage_identifier, self) for f in self.files]
         self._topics: dict[str, TopicInfo] = {}
-        for source in self._sources:
-            for name, info in source.topics.items():
-                mine = self._topics.setdefault(name, dataclasses.replace(info, message_count=0))
-                mine.message_count += info.message_count
-        for name, info in self._topics.items():
-            other = listed.get(name, info)
-            info.type_name = info.type_name or other.type_name
-            info.offered_qos_profiles = info.offered_qos_profiles or other.offered_qos_profiles
-            info.type_description_hash = info.type_description_hash or \
-                other.type_description_hash
-        if listed:
-            self._compare(listed)
-
-    def _compare(self, listed: dict[str, TopicInfo]) -> None:
-        """Warn where metadata.yaml disagrees with the files (counts: closed files only)."""
-        counts = not any(s.truncated for s in self._sources)
+        for name, info in ((n, i) for s in self._sources for n, i in s.topics.items()):
+            self._topics.setdefault(name, dataclasses.replace(info, message_count=0)) \
+                .message_count += info.message_count
         diffs = []
         for name in sorted(set(listed) | set(self._topics)):
-            a = listed.get(name, TopicInfo(name, ''))
-            b = self._topics.get(name, TopicInfo(name, ''))
-            if a.type_name and b.type_name and a.type_name != b.type_name:
+            a, b = listed.get(name, TopicInfo(name, '')), self._topics.get(name)
+            if b is None:
+                b = TopicInfo(name, a.type_name)
+            else:   # the files' word, completed by metadata.yaml's
+                b.type_name = b.type_name or a.type_name
+                b.offered_qos_profiles = b.offered_qos_profiles or a.offered_qos_profiles
+                b.type_description_hash = b.type_description_hash or a.type_description_hash
+            if a.type_name and a.type_name != b.type_name:
                 diffs.append(f'{name} is listed as {a.type_name}, the files hold {b.type_name}')
-            if counts and a.message_count != b.message_count:
+            if listed and not self.truncated and a.message_count != b.message_count:
                 diffs.append(f'{name}: {a.message_count} messages listed, {b.message_count} in '
-                             'the files')
+                             'the files')   # (a killed recorder's lags: that has its warning)
         if diffs:
             self._note(f'metadata.yaml disagrees with the {self.storage_identifier} files, '
                        f'which were read: {"; ".join(diffs)}')
@@ -752,10 +670,10 @@ class BagReader:
             self.warnings.append(text)
 
     def _time_text(self, t_ns: int) -> str:
-        starts = [s.start for s in getattr(self, '_sources', []) if s.start is not None]
-        scanning = self._scanning.first_ns if self._scanning else None
-        ref = self._t0 or min(starts + ([scanning] if scanning is not None else []),
-                              default=None)
+        starts = [s.start for s in self._sources if s.start is not None]
+        if self._scanning and self._scanning.first_ns is not None:
+            starts.append(self._scanning.first_ns)
+        ref = self._t0 or min(starts, default=None)
         return f'{t_ns * 1e-9:.3f} s' if ref is None else \
             f'{(t_ns - ref) * 1e-9:.3f} s from the start'
 
@@ -770,11 +688,11 @@ class BagReader:
         return min((s.start for s in self._sources if s.start is not None), default=None)
 
     def topics(self) -> dict[str, str]:
-        """{topic name: 'pkg/msg/Type'} of every CDR topic in the bag."""
+        """Return {topic name: 'pkg/msg/Type'} of every CDR topic in the bag."""
         return {name: info.type_name for name, info in self._topics.items()}
 
     def topic_info(self) -> dict[str, TopicInfo]:
-        """Per topic: type, offered QoS profiles (v9 dicts), type hash and message count."""
+        """Return per topic: type, offered QoS (v9 dicts), type hash and message count."""
         return {name: dataclasses.replace(info) for name, info in self._topics.items()}
 
     @property
@@ -798,9 +716,9 @@ class BagReader:
                 groups.append([i])
             end = max(end, s.end if s.end is not None else 2 ** 63)
         for group in groups:
-            streams = [((t, i, k, topic, data) for k, (t, topic, data)
-                        in enumerate(self._sources[i].messages(wanted))) for i in group]
-            for t, _, _, topic, data in heapq.merge(*streams):
+            for t, _, _, topic, data in heapq.merge(*(
+                    ((t, i, k, topic, data) for k, (t, topic, data)
+                     in enumerate(self._sources[i].messages(wanted))) for i in group)):
                 yield topic, self._topics[topic].type_name, data, t
 
     def decoded(self, topics: Optional[Sequence[str]] = None) -> Iterator[tuple[str, Any, int]]:
@@ -812,11 +730,9 @@ class BagReader:
         from rclpy.serialization import deserialize_message
         for topic, type_name, data, t_ns in self.messages(topics):
             try:
-                cls = msgdefs.message_class(type_name)
+                msg = deserialize_message(data, msgdefs.message_class(type_name))
             except msgdefs.MessageDefinitionError as e:
                 raise BagError(f'cannot decode {topic}: {e}') from None
-            try:
-                msg = deserialize_message(data, cls)
             except Exception as e:  # noqa: BLE001 - the C extension raises various types
                 raise BagError(f'cannot decode a message on {topic} ({type_name}): '
                                f'{(str(e).splitlines() or [type(e).__name__])[0]}') from None
@@ -824,7 +740,7 @@ class BagReader:
 
 
 def _storage_of(path: str) -> str:
-    if path.endswith('.mcap') or path.endswith('.db3'):
+    if path.endswith(('.mcap', '.db3')):
         return 'mcap' if path.endswith('.mcap') else 'sqlite3'
     with open(path, 'rb') as f:
         head = f.read(16)
@@ -838,37 +754,32 @@ def _split_index(name: str) -> tuple[str, int]:
     return (head, int(tail)) if tail.isdigit() else (name, 0)
 
 
-# --------------------------------------------------------------------------------------
-# Recovering (as `ros2 bag reindex` and `mcap recover` do)
-
 def recover_bag(path: str | os.PathLike[str]) -> list[str]:
     """Make a bag whose recorder was killed (or whose files are damaged) complete again.
 
-    Every MCAP file without its summary, or with damaged parts, is rewritten with all its
-    intact messages and a summary; then metadata.yaml is rewritten from what the files hold.
+    As ``ros2 bag reindex`` and ``mcap recover`` do: every MCAP file without its summary or
+    with damaged parts is rewritten with all its intact messages and a summary; then
+    metadata.yaml from what the files hold. Returns one line per file saying what was done.
 
-    :returns: one line per file saying what was done.
     :raises BagError: not an MCAP bag, or a file that cannot be read or rewritten.
     """
     path = os.path.abspath(os.fspath(path))
     if not os.path.lexists(path):
         raise BagError(f'no such bag: {path}')
-    bag_dir = path if os.path.isdir(path) else None
     known: dict[int, tuple[str, str]] = {}
-    if bag_dir is None:
+    if not os.path.isdir(path):
         _check_regular(path)
         files = [path]
     else:
         names = {n for n in os.listdir(path) if n.endswith('.mcap')}
         if os.path.lexists(os.path.join(path, 'metadata.yaml')):
             try:
-                storage, listed_names, _, _, known = read_metadata(
-                    os.path.join(path, 'metadata.yaml'))
+                storage, listed, _, _, known = read_metadata(os.path.join(path, 'metadata.yaml'))
             except BagError:
-                storage, listed_names = '', []   # a damaged metadata.yaml gets rewritten
+                storage, listed = '', []   # a damaged metadata.yaml is what gets rewritten
             if storage == 'sqlite3':
                 raise BagError(f'{path} is a sqlite3 bag: only MCAP bags are recovered')
-            names |= {n for n in listed_names if os.path.isfile(os.path.join(path, n))}
+            names |= {n for n in listed if os.path.isfile(os.path.join(path, n))}
         files = [os.path.join(path, n) for n in sorted(names, key=_split_index)]
         if not files:
             raise BagError(f'{path} has no .mcap files to recover')
@@ -878,65 +789,53 @@ def recover_bag(path: str | os.PathLike[str]) -> list[str]:
         salvage = McapSalvage(file_path, notes.append, known=known)
         for _ in salvage.records():
             pass
-        stat_out = FileStat(salvage.name, salvage.first_ns, salvage.last_ns,
-                            sum(salvage.counts.values()))
+        out = FileStat(salvage.name, salvage.first_ns, salvage.last_ns,
+                       sum(salvage.counts.values()))
         if summary_intact(file_path) and salvage.complete and not salvage.damaged:
-            lines.append(f'{salvage.name}: intact ({stat_out.message_count} messages)')
+            lines.append(f'{salvage.name}: intact ({out.message_count} messages)')
         else:
-            stat_out = FileStat(salvage.name)
-            try:
-                _rewrite(salvage, stat_out)
-            except OSError as e:
-                raise BagError(f'cannot rewrite {file_path}: {e.strerror}') from None
+            out = _rewrite(salvage)
             why = '; '.join(n.replace(f'{salvage.name}: ', '').replace(f'{salvage.name} ', '')
                             for n in dict.fromkeys(notes)) or 'no summary'
-            lines.append(f'{salvage.name}: rewritten complete with {stat_out.message_count} '
+            lines.append(f'{salvage.name}: rewritten complete with {out.message_count} '
                          f'intact messages ({why})')
-        stats.append(stat_out)
+        stats.append(out)
         for name, info in salvage.topics().items():
-            mine = topics.setdefault(name, dataclasses.replace(info, message_count=0))
-            mine.message_count += info.message_count
-    if bag_dir is not None:
+            topics.setdefault(name, dataclasses.replace(info, message_count=0)) \
+                .message_count += info.message_count
+    if os.path.isdir(path):
         try:
-            write_metadata(bag_dir, metadata_document(topics.values(), stats))
+            write_metadata(path, metadata_document(topics.values(), stats))
         except OSError as e:
-            raise BagError(f'cannot write {bag_dir}/metadata.yaml: {e.strerror}') from None
+            raise BagError(f'cannot write {path}/metadata.yaml: {e.strerror}') from None
         lines.append('metadata.yaml: rewritten')
     return lines
 
 
-def _rewrite(salvage: McapSalvage, stat_out: FileStat) -> None:
+def _rewrite(salvage: McapSalvage) -> FileStat:
     """Write every intact message of a file into a new complete MCAP replacing it."""
     tmp = os.path.join(os.path.dirname(salvage.path), f'.{salvage.name}.recover.tmp')
-    out = _McapOut(tmp, 1 << 20)
+    out, done = _McapOut(tmp), FileStat(salvage.name)
     try:
         for r in salvage.records():
             if isinstance(r, rec.Message) and (ch := salvage.channel(r.channel_id)):
                 if ch.topic not in out.channel_ids:
                     name = salvage.schema_name(ch)
+                    try:   # lost with a damaged chunk: the installed definition
+                        text = msgdefs.schema_text(name).encode() if name else b''
+                    except msgdefs.MessageDefinitionError:
+                        text = b''
                     out.add_channel(ch.topic, salvage.schemas.get(ch.schema_id) or rec.Schema(
-                        0, name, 'ros2msg', _schema_or_empty(name)), ch.message_encoding,
-                        dict(ch.metadata))
+                        0, text, 'ros2msg', name), ch.message_encoding, dict(ch.metadata))
                 out.writer.add_message(out.channel_ids[ch.topic], r.log_time, r.data,
                                        r.publish_time, r.sequence)
-                stat_out.add(r.log_time)
+                done.add(r.log_time)
         out.finish()
         os.replace(tmp, salvage.path)
-    except BaseException:
-        out.file.close()
+        return done
+    except OSError as e:
+        raise BagError(f'cannot rewrite {salvage.path}: {e.strerror}') from None
+    finally:
         if os.path.exists(tmp):
+            out.file.close()
             os.unlink(tmp)
-        raise
-
-
-def _schema_or_empty(type_name: str) -> bytes:
-    try:
-        return msgdefs.schema_text(type_name).encode() if type_name else b''
-    except msgdefs.MessageDefinitionError:
-        return b''
-
-
-def default_bag_name(prefix: str = 'agro', now: Optional[datetime.datetime] = None) -> str:
-    """Return a bag directory name ``<prefix>_<UTC timestamp>``, e.g. ``agro_20240501_120000``."""
-    now = now or datetime.datetime.now(datetime.timezone.utc)
-    return f'{prefix}_{now.strftime("%Y%m%d_%H%M%S")}'

@@ -18,6 +18,7 @@ discovery shows a publisher (type and QoS adapted to the publishers).
 """
 from __future__ import annotations
 
+import datetime
 import os
 from typing import Any, Optional
 
@@ -29,7 +30,7 @@ from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-from .bag import BagError, BagWriter, default_bag_name
+from .bag import BagError, BagWriter
 from .msgdefs import message_class, MessageDefinitionError
 
 RECORD_DEPTH = 100
@@ -62,6 +63,12 @@ PARAMS = {
                                 'file', unit='s', low=0.0, high=86400.0),
 }
 """The recorder's parameters (config/recorder.yaml only overrides them)."""
+
+
+def default_bag_name(prefix: str = 'agro', now: Optional[datetime.datetime] = None) -> str:
+    """Return a bag directory name ``<prefix>_<UTC timestamp>``, e.g. ``agro_20240501_120000``."""
+    now = now or datetime.datetime.now(datetime.timezone.utc)
+    return f'{prefix}_{now.strftime("%Y%m%d_%H%M%S")}'
 
 
 def _table_key(name: str) -> str:
