@@ -304,9 +304,12 @@ class BagWriter:
     def flush(self) -> None:
         """Make everything written so far durable, then rewrite metadata.yaml.
 
-        :raises OSError: the disk refused the data (it stays buffered for the next flush).
+        :raises OSError: the disk refused the data.
+        :raises BagError: the next file of a split still cannot be created.
         """
         self._check_open()
+        if self._out is None:   # a split could not open the next file (a full disk)
+            self._next_file()
         assert self._out is not None
         self._out.sync()
         write_metadata(self.path, self.metadata())

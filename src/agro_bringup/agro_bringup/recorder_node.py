@@ -146,6 +146,9 @@ class Recorder(Node):
         self._rec_types: dict[str, str] = {}
         self._fallback_qos: dict[str, list[QoSProfile]] = {}
         self._dropped_types: set[str] = set()
+        self.write_failures = 0
+        """Failed bag writes and flushes since the start (a full disk); logged once a run."""
+        self._failing = 0
 
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         self._flush_timer = self.create_timer(flush_period_s, self.flush, clock=steady)
@@ -179,8 +182,28 @@ class Recorder(Node):
         if self._rec_bag is not None:
             try:
                 self._rec_bag.flush()
-            except OSError as e:
-                self.get_logger().error(f'bag flush failed: {e}')
+            except (BagError, OSError) as e:
+                self._bag_failed('flush', e)
+                return
+            if self._failing:
+                self.get_logger().info(
+                    f'bag flushes work again after {self._failing} failed attempts '
+                    f'({self.write_failures} failures so far)')
+                self._failing = 0
+
+    @property
+    def bag_failing(self) -> bool:
+        """The bag's last write or flush failed (a full disk) and no flush succeeded since."""
+        return self._failing > 0
+
+    def _bag_failed(self, what: str, error: Exception) -> None:
+        """Count a failed write or flush; log only the first of a run of them."""
+        self.write_failures += 1
+        self._failing += 1
+        if self._failing == 1:
+            self.get_logger().error(
+                f'bag {what} failed: {error} ({self.write_failures} failures so far); '
+                'recording goes on, logged again when a flush succeeds')
 
     def close(self) -> None:
         """Stop recording and finalize the bag (summary, metadata.yaml). Idempotent."""
@@ -253,7 +276,7 @@ class Recorder(Node):
         try:
             bag.write(name, data, t_ns)
         except (BagError, OSError) as e:   # a split opens a new file: the disk may be full
-            self.get_logger().error(f'bag write failed: {e}')
+            self._bag_failed('write', e)
 
 
 def main(args: Optional[list[str]] = None) -> None:

@@ -255,3 +255,38 @@ def test_held_to_end_is_the_first_index_of_the_last_run():
     assert metrics.held_to_end([True, True]) == 0
     assert metrics.held_to_end([True, False]) is None
     assert metrics.held_to_end([]) is None
+
+
+def test_report_warns_when_metadata_yaml_disagrees_with_the_files(tmp_path, synthetic_throw,
+                                                                   capsys):
+    """A doctored metadata.yaml (counts and a type): one warning line, the report is made."""
+    import json
+    import yaml
+    from agro_bringup.cli import main
+    throw = synthetic_throw()
+    bag_dir = tmp_path / 'throw'
+    with BagWriter(bag_dir) as bag:
+        for topic, msg, t_ns in throw.messages:
+            if not bag.has_topic(topic):
+                bag.add_topic(topic, f'{type(msg).__module__.split(".")[0]}/msg/'
+                              f'{type(msg).__name__}')
+            bag.write(topic, serialize_message(msg), t_ns)
+    assert main(['report', str(bag_dir), '--json']) == 0
+    honest = capsys.readouterr()
+    assert 'warning' not in honest.err
+    meta = bag_dir / 'metadata.yaml'
+    doc = yaml.safe_load(meta.read_text())
+    for entry in doc['rosbag2_bagfile_information']['topics_with_message_count']:
+        if entry['topic_metadata']['name'] == '/imu/data':
+            entry['message_count'] += 7
+        if entry['topic_metadata']['name'] == '/mode':
+            entry['topic_metadata']['type'] = 'std_msgs/msg/String'
+    meta.write_text(yaml.safe_dump(doc, sort_keys=False))
+    assert main(['report', str(bag_dir), '--json']) == 0
+    doctored = capsys.readouterr()
+    assert json.loads(doctored.out) == json.loads(honest.out)   # the files are read
+    (line,) = [w for w in doctored.err.splitlines() if 'metadata.yaml' in w]
+    assert line.startswith('agro report: warning: metadata.yaml disagrees')
+    n_imu = sum(1 for topic, _, _ in throw.messages if topic == '/imu/data')
+    assert f'/imu/data: {n_imu + 7} messages listed, {n_imu} in the files' in line
+    assert '/mode is listed as std_msgs/msg/String, the files hold agro_msgs/msg/Mode' in line

@@ -200,3 +200,54 @@ def test_type_hash_and_namespaced_names(tmp_path, ros_context, spin_until):
     assert expected.startswith('RIHS01_') and len(expected) == 7 + 64
     assert info['/agro2/imu/data'].type_description_hash == expected
     assert info['/agro2/imu/data'].type_description_hash != info['/mode'].type_description_hash
+
+
+def _fd_of(path):
+    """The descriptor this process has open on ``path``."""
+    return next(int(n) for n in os.listdir('/proc/self/fd')
+                if os.path.realpath(f'/proc/self/fd/{n}') == str(path))
+
+
+def test_a_full_disk_is_logged_once_per_state_change(tmp_path, graph, spin_until, capfd):
+    """The bag file's descriptor pointed at /dev/full: every write there fails with ENOSPC.
+
+    One error line when the flushes start failing (with the count so far), one line when
+    they work again; not one line per 0.02 s flush. Recording goes on afterwards.
+    """
+    ex, probe, make_recorder = graph
+    imu_pub = probe.create_publisher(Imu, '/imu/data', SENSOR_QOS)
+    rec = make_recorder(output=str(tmp_path / 'bag'), topics=['/imu/data'],
+                        flush_period_s=0.02)
+    assert spin_until(ex, lambda: imu_pub.get_subscription_count() > 0, 10.0)
+    spin_until(ex, lambda: False, 0.3)
+
+    def publish_while_spinning(seconds):
+        for _ in range(int(seconds / 0.01)):
+            imu_pub.publish(_imu(1))
+            ex.spin_once(timeout_sec=0.01)
+
+    publish_while_spinning(0.3)
+    assert rec.message_count > 0
+    fd = _fd_of(tmp_path / 'bag' / 'bag_0.mcap')
+    saved, full = os.dup(fd), os.open('/dev/full', os.O_WRONLY)
+    capfd.readouterr()
+    try:
+        os.dup2(full, fd)                        # the disk is full from now on
+        publish_while_spinning(1.0)              # tens of flushes
+    finally:
+        os.dup2(saved, fd)                       # space again
+        os.close(saved)
+        os.close(full)
+    publish_while_spinning(0.3)
+    logged = capfd.readouterr().err.splitlines()
+    failed = [line for line in logged if 'failed:' in line]
+    assert len(failed) == 1, '\n'.join(logged)
+    assert 'No space left on device' in failed[0] and '(1 failures so far)' in failed[0]
+    assert rec.write_failures >= 3               # the flushes were tried, and counted
+    (again,) = [line for line in logged if 'work again' in line]
+    assert f'after {rec.write_failures} failed attempts' in again
+    assert not rec.bag_failing
+    before = rec.message_count
+    publish_while_spinning(0.2)
+    rec.close()
+    assert BagReader(tmp_path / 'bag').message_count >= before
