@@ -290,3 +290,37 @@ def test_report_warns_when_metadata_yaml_disagrees_with_the_files(tmp_path, synt
     n_imu = sum(1 for topic, _, _ in throw.messages if topic == '/imu/data')
     assert f'/imu/data: {n_imu + 7} messages listed, {n_imu} in the files' in line
     assert '/mode is listed as std_msgs/msg/String, the files hold agro_msgs/msg/Mode' in line
+
+
+def _session_bag(path, seconds, rate_hz=200):
+    """Write a robot session at rest with a throw in its last second, split every 2 s."""
+    from sensor_msgs.msg import Imu
+    rest, fall, impact = Imu(), Imu(), Imu()
+    rest.linear_acceleration.z, fall.linear_acceleration.z = 9.81, 0.1
+    impact.linear_acceleration.z = 80.0
+    data = {k: serialize_message(m) for k, m in (('rest', rest), ('fall', fall),
+                                                 ('impact', impact))}
+    n = int(seconds * rate_hz)
+    # chunks of about 0.1 s, as the recorder's flushes make them
+    with BagWriter(path, chunk_size_bytes=20 * len(data['rest']),
+                   max_file_duration_s=2.0) as bag:
+        bag.add_topic('/imu/data', 'sensor_msgs/msg/Imu')
+        for k in range(n):
+            kind = 'fall' if n - rate_hz <= k < n - rate_hz // 2 else \
+                'impact' if k == n - rate_hz // 2 else 'rest'
+            bag.write('/imu/data', data[kind], 10 ** 9 + k * 10 ** 9 // rate_hz)
+    return n
+
+
+def test_report_reads_a_long_bag_in_the_memory_of_a_short_one(tmp_path):
+    """series_from_bag (agro report) streams: its peak heap does not grow with the bag."""
+    import tracemalloc
+    peaks = []
+    for seconds in (4, 40):
+        n = _session_bag(tmp_path / f'b{seconds}', seconds)
+        tracemalloc.start()
+        found = metrics.series_from_bag(BagReader(tmp_path / f'b{seconds}'))
+        peaks.append(tracemalloc.get_traced_memory()[1])
+        tracemalloc.stop()
+        assert found.series.imu_t_s[-1] == pytest.approx((n - 1) / 200 + 1.0)
+    assert peaks[1] < 1.5 * peaks[0], peaks     # 10 x the messages and files

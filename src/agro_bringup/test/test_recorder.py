@@ -203,7 +203,7 @@ def test_type_hash_and_namespaced_names(tmp_path, ros_context, spin_until):
 
 
 def _fd_of(path):
-    """The descriptor this process has open on ``path``."""
+    """Return the descriptor this process has open on ``path``."""
     return next(int(n) for n in os.listdir('/proc/self/fd')
                 if os.path.realpath(f'/proc/self/fd/{n}') == str(path))
 
