@@ -1,22 +1,12 @@
-"""rosbag2 bags (metadata.yaml v9, MCAP; sqlite3 read) through the libraries.
+"""rosbag2 bags (metadata.yaml v9 and MCAP; sqlite3 read) through the libraries.
 
 ``mcap.writer.Writer`` writes the MCAP records, ``rosbags.rosbag2.Reader`` reads every intact
-file (MCAP, sqlite3), rosbags' typestore makes the schemas (:mod:`.msgdefs`). Ours is what
-they do not do (docs/BAGS.md): split files a crash leaves complete, :meth:`BagWriter.flush`
-durable at any moment (metadata.yaml rewritten atomically), and damage recovery: an MCAP
-file cut short or damaged is read around the damage (:class:`McapSalvage`) and
-:func:`recover_bag` rewrites it complete.
-
-    with BagWriter('run1', max_file_duration_s=10.0) as bag:
-        bag.add_topic('/imu/data', 'sensor_msgs/msg/Imu', [SENSOR_QOS], type_hash='RIHS01_..')
-        bag.write('/imu/data', serialize_message(imu), log_time_ns)
-        bag.flush()           # durable: a crash (even SIGKILL) loses nothing written so far
-    reader = BagReader('run1')             # a bag directory, an .mcap or a .db3 file
-    for topic, type_name, cdr, t_ns in reader.messages(['/imu/data']): ...
-    for topic, msg, t_ns in reader.decoded(): ...   # rclpy messages, in log-time order
-    reader.warnings                        # one line per damage found and what was skipped
-
-Every failure to read or write a bag is a :class:`BagError` with a one-line message.
+file, rosbags' typestore makes the schemas (:mod:`.msgdefs`). Ours is what they do not do
+(docs/BAGS.md): split files a crash leaves complete, a :meth:`BagWriter.flush` durable at any
+moment, and damage recovery: :class:`McapSalvage` reads an MCAP file cut short or damaged
+around the damage, :func:`recover_bag` rewrites it complete. Every failure is a
+:class:`BagError` of one line. ``BagReader(path).messages()`` / ``.decoded()`` stream in
+log-time order; ``.warnings`` names each damage found and what was skipped.
 """
 from __future__ import annotations
 
@@ -24,6 +14,7 @@ import dataclasses
 import heapq
 import io
 import json
+import mmap
 import os
 import stat
 import struct
@@ -72,6 +63,19 @@ class TopicInfo:
     type_description_hash: str = ''     # 'RIHS01_<64 hex>' as rosbag2 records it, or ''
 
 
+@dataclasses.dataclass
+class FileStat:
+    path: str                           # relative to the bag directory
+    start_ns: Optional[int] = None
+    end_ns: Optional[int] = None
+    message_count: int = 0
+
+    def add(self, t_ns: int) -> None:
+        self.start_ns = t_ns if self.start_ns is None else min(self.start_ns, t_ns)
+        self.end_ns = t_ns if self.end_ns is None else max(self.end_ns, t_ns)
+        self.message_count += 1
+
+
 def qos_to_dict(p: Any) -> dict[str, Any]:
     """Return an rclpy ``QoSProfile`` as metadata.yaml v9 has it (rosbags' dump_qos_v9)."""
     def time(d: Any) -> QosTime:
@@ -101,21 +105,8 @@ def _check_regular(path: str) -> None:
         raise BagError(f'cannot open {path}: {e.strerror}') from None
 
 
-# metadata.yaml: ours (rosbags' Writer writes it at close only, its Reader needs every file
-# intact to read it); rewritten at every flush, so a killed recorder leaves a current one
-
-@dataclasses.dataclass
-class FileStat:
-    path: str                           # relative to the bag directory
-    start_ns: Optional[int] = None
-    end_ns: Optional[int] = None
-    message_count: int = 0
-
-    def add(self, t_ns: int) -> None:
-        self.start_ns = t_ns if self.start_ns is None else min(self.start_ns, t_ns)
-        self.end_ns = t_ns if self.end_ns is None else max(self.end_ns, t_ns)
-        self.message_count += 1
-
+# metadata.yaml is ours: rosbags' Writer writes it at close only, its Reader reads it only
+# with every file intact; ours is rewritten at every flush and read beside damaged files
 
 def metadata_document(topics: Iterable[TopicInfo], files: Sequence[FileStat],
                       custom_data: Optional[dict[str, str]] = None) -> dict[str, Any]:
@@ -164,12 +155,10 @@ def read_metadata(meta: str) -> tuple[str, list[str], dict[str, TopicInfo], Opti
         _check_regular(meta)
         with open(meta, encoding='utf-8') as f:
             info = yaml.safe_load(f)['rosbag2_bagfile_information']
-        listed = {t['topic_metadata']['name']: TopicInfo(
-            t['topic_metadata']['name'], str(t['topic_metadata']['type']),
-            _qos_dicts(t['topic_metadata'].get('offered_qos_profiles')),
-            int(t.get('message_count', 0)),
-            str(t['topic_metadata'].get('type_description_hash') or ''))
-            for t in info.get('topics_with_message_count') or []}
+        listed = {m['name']: TopicInfo(
+            m['name'], str(m['type']), _qos_dicts(m.get('offered_qos_profiles')),
+            int(t.get('message_count', 0)), str(m.get('type_description_hash') or ''))
+            for t in info.get('topics_with_message_count') or [] if (m := t['topic_metadata'])}
         ids = json.loads((info.get('custom_data') or {}).get(CHANNEL_IDS_KEY) or '{}')
         return (str(info.get('storage_identifier', '')),
                 [os.path.basename(str(p)) for p in info.get('relative_file_paths') or []],
@@ -288,7 +277,9 @@ class BagWriter:
             raise BagError(f'topic {topic} was not added to the bag')
         t_ns, first = int(log_time_ns), self._files[-1].start_ns
         if self._max_file_ns and first is not None and t_ns - first >= self._max_file_ns:
-            self._finish_file()
+            out, self._out = self._out, None
+            if out is not None:
+                out.finish(self.metadata())
             self._next_file()
         if self._out is None:
             raise BagError(f'bag {self.path}: its next file could not be opened')
@@ -308,7 +299,7 @@ class BagWriter:
         :raises BagError: the next file of a split still cannot be created.
         """
         self._check_open()
-        if self._out is None:   # a split could not open the next file (a full disk)
+        if self._out is None:   # a split could not create the next file (a full disk)
             self._next_file()
         assert self._out is not None
         self._out.sync()
@@ -318,7 +309,8 @@ class BagWriter:
         """Finish the last file (summary, indexes) and metadata.yaml. Safe to call twice."""
         if not self._closed:
             self._closed = True
-            self._finish_file()
+            if self._out is not None:
+                self._out.finish(self.metadata())
             write_metadata(self.path, self.metadata())
 
     def __enter__(self) -> 'BagWriter':
@@ -337,11 +329,6 @@ class BagWriter:
         assert self._out is not None
         self._out.add_channel(name, self._topics[name][1], 'cdr', self._topics[name][2])
         self._ids[name] = self._out.channel_ids[name]
-
-    def _finish_file(self) -> None:
-        out, self._out = self._out, None
-        if out is not None:
-            out.finish(self.metadata())
 
     def _next_file(self) -> None:
         name = f'{os.path.basename(self.path.rstrip(os.sep))}_{len(self._files)}.mcap'
@@ -379,7 +366,7 @@ def _parse(opcode: int, content: bytes) -> list[Any]:
     except _Damage:
         raise
     except Exception as e:  # noqa: BLE001 - struct.error, EndOfFile, decompressors' errors
-        raise _Damage(f'it does not parse ({type(e).__name__})') from None
+        raise _Damage(f'it does not parse: {type(e).__name__}') from None
 
 
 def summary_intact(path: str) -> bool:
@@ -424,73 +411,53 @@ class McapSalvage:
             if f.read(8) != MAGIC:
                 raise BagError(f'{path} is not an MCAP file')
 
-    def _read(self, f: Any, pos: int, parse: bool = True) -> Optional[tuple[int, int, list]]:
-        """Return (opcode, length, records) at ``pos``, None: no record; _Damage: damaged."""
-        f.seek(pos)
-        head = f.read(9)
-        if len(head) < 9:
-            return None
-        opcode, length = struct.unpack('<BQ', head)
+    def _read(self, mm: Any, pos: int) -> tuple[Optional[tuple[int, int]], Any]:
+        """Return ((opcode, length) or None: no record header, records or _Damage) at pos."""
+        opcode, length = struct.unpack_from('<BQ', mm, pos) if pos + 9 <= self.size else (0, 0)
         if opcode not in _PARSERS or length > self.size - pos - 9 or opcode == Opcode.FOOTER \
                 and (length != 20 or pos + 37 != self.size) or opcode == Opcode.DATA_END \
                 and length != 4:
-            return None
-        return opcode, length, _parse(opcode, f.read(length)) if parse else []
-
-    def _next_chunk(self, f: Any, start: int) -> Optional[int]:
-        """Return the offset of the next intact chunk at or after ``start``, or None."""
-        for pos in range(start, self.size - 9, 1 << 20):
-            f.seek(pos)
-            block = f.read(1 << 20)
-            i = block.find(b'\x06')
-            while i != -1:
-                f.seek(pos + i + 9 + 28)
-                if f.read(4) in (b'\0\0\0\0', b'\3\0\0\0', b'\4\0\0\0'):  # '', lz4, zstd
-                    try:
-                        if self._read(f, pos + i):
-                            return pos + i
-                    except _Damage:
-                        pass
-                i = block.find(b'\x06', i + 1)
-        return None
+            return None, _Damage('not a record')
+        try:
+            return (opcode, length), _parse(opcode, mm[pos + 9:pos + 9 + length])
+        except _Damage as e:
+            return (opcode, length), e
 
     def records(self) -> Iterator[Any]:
         """Yield the Schema, Channel and Message records, each chunk's sorted by log time."""
-        self.counts, self.ordered, previous = {}, True, -1
-        with open(self.path, 'rb') as f:
-            pos = 8
+        self.counts, self.ordered, previous, pos = {}, True, -1, 8
+        with open(self.path, 'rb') as f, mmap.mmap(f.fileno(), 0, access=mmap.ACCESS_READ) as mm:
             while True:
-                try:
-                    got, why = self._read(f, pos), ''
-                except _Damage as e:
-                    got, why = None, str(e)
-                if got is None:
-                    head, nxt = self._read(f, pos, parse=False), self._next_chunk(f, pos + 1)
-                    if nxt is None and why and head and self._intact(f, pos + 9 + head[1]):
+                head, inner = self._read(mm, pos)
+                if isinstance(inner, _Damage):
+                    nxt = pos
+                    while (nxt := mm.find(b'\x06', nxt + 1)) != -1 and not (
+                            mm[nxt + 37:nxt + 41] in (b'\0\0\0\0', b'\3\0\0\0', b'\4\0\0\0')
+                            and isinstance(self._read(mm, nxt)[1], list)):  # '', lz4, zstd
+                        pass
+                    if nxt == -1 and head and isinstance(self._read(mm, pos + 9 + head[1])[1],
+                                                         list):
                         nxt = pos + 9 + head[1]   # the last chunk: the summary follows
-                    if nxt is None:
+                    if nxt == -1:
                         self.truncated = True
                         where = (f'after its last record, at byte {pos}' if pos == self.size
                                  else f'at byte {self.size}, inside the record at byte {pos}')
                         last = '' if self.last_ns is None else \
                             f'; messages up to log time {self._time(self.last_ns)} were read'
-                        return self._note(f'{self.name} is truncated {where} (no summary: '
-                                          f'it was not closed){last}')
-                    self.damaged = True
-                    if why and head and head[0] == Opcode.CHUNK:
-                        f.seek(pos + 9)
-                        t0, t1 = struct.unpack('<QQ', f.read(16))
-                        span = '' if t1 < t0 or t1 - t0 > 10 ** 13 or t0 < (self.first_ns or 0) \
-                            else f', messages logged {self._time(t0)} to {self._time(t1)}'
-                        self._note(f'{self.name}: the chunk at byte {pos} is damaged ({why}) '
-                                   f'and was skipped{span}')
-                    else:
-                        self._note(f'{self.name}: bytes {pos} to {nxt} are damaged and were '
-                                   'skipped')
+                        self._note(f'{self.name} is truncated {where} (no summary: it was not '
+                                   f'closed){last}')
+                        return
+                    self.damaged, span = True, ''
+                    if head and head[0] == Opcode.CHUNK and head[1] >= 16:
+                        t0, t1 = struct.unpack_from('<QQ', mm, pos + 9)
+                        if t0 <= t1 < t0 + 10 ** 13 and t0 >= (self.first_ns or 0):
+                            span = f', messages logged {self._time(t0)} to {self._time(t1)}'
+                    what = 'chunk' if head and head[0] == Opcode.CHUNK else 'record'
+                    self._note(f'{self.name}: the {what} at byte {pos} is damaged ({inner}); '
+                               f'bytes {pos} to {nxt} were skipped{span}')
                     pos = nxt
                     continue
-                opcode, length, inner = got
-                if opcode in (Opcode.DATA_END, Opcode.FOOTER):
+                if head[0] in (Opcode.DATA_END, Opcode.FOOTER):
                     self.complete = True
                     return
                 messages = sorted((r for r in inner if isinstance(r, rec.Message)),
@@ -506,13 +473,7 @@ class McapSalvage:
                                         else self.first_ns)
                     self.last_ns = previous = max(m.log_time, self.last_ns or 0)
                     yield m
-                pos += 9 + length
-
-    def _intact(self, f: Any, pos: int) -> bool:
-        try:
-            return bool(self._read(f, pos))
-        except _Damage:
-            return False
+                pos += 9 + head[1]
 
     def channel(self, cid: int) -> Optional[rec.Channel]:
         """Return the channel of an id; from metadata.yaml when its record was lost."""
@@ -531,11 +492,10 @@ class McapSalvage:
         out: dict[str, TopicInfo] = {}
         for cid in sorted(set(self.channels) | set(self.counts)):
             if (ch := self.channel(cid)) is not None and ch.message_encoding == 'cdr':
-                info = out.setdefault(ch.topic, TopicInfo(
-                    ch.topic, self.schema_name(ch),
-                    _qos_dicts(ch.metadata.get('offered_qos_profiles')), 0,
-                    ch.metadata.get('topic_type_hash', '')))
-                info.message_count += self.counts.get(cid, 0)
+                out.setdefault(ch.topic, TopicInfo(
+                    ch.topic, self.schema_name(ch), _qos_dicts(ch.metadata.get(
+                        'offered_qos_profiles')), 0, ch.metadata.get('topic_type_hash', ''))
+                ).message_count += self.counts.get(cid, 0)
         return out
 
     def messages(self, wanted: Optional[set[str]] = None) -> Iterator[tuple[int, str, bytes]]:
@@ -546,15 +506,14 @@ class McapSalvage:
         yield from (rows if self.ordered else sorted(rows, key=lambda r: r[0]))
 
 
-# Reading
-
 class _Source:
     """One file of a bag: read by rosbags when intact, else (or once it fails) salvaged."""
 
     def __init__(self, path: str, kind: str, reader: 'BagReader') -> None:
-        self.path, self.kind, self._reader = path, kind, reader
+        self.path, self.kind, self.failed = path, kind, False
         self.salvage: Optional[McapSalvage] = None
-        self.failed = False
+        self._salvage = lambda: McapSalvage(path, reader._note, reader._time_text,
+                                            reader._known)
         try:
             if kind == 'mcap' and not summary_intact(path):
                 raise ValueError('no intact summary')
@@ -575,10 +534,6 @@ class _Source:
                 pass
             self.start, self.end = self.salvage.first_ns, self.salvage.last_ns
             self.topics = self.salvage.topics()
-
-    def _salvage(self) -> McapSalvage:
-        r = self._reader
-        return McapSalvage(self.path, r._note, r._time_text, r._known)
 
     @property
     def truncated(self) -> bool:
@@ -627,10 +582,9 @@ class BagReader:
             raise BagError(f'no such bag: {self.path}')
         self.files = [self.path]
         if os.path.isdir(self.path):
-            meta = os.path.join(self.path, 'metadata.yaml')
             names = sorted((n for n in os.listdir(self.path) if n.endswith(('.mcap', '.db3'))),
                            key=_split_index)
-            if os.path.lexists(meta):
+            if os.path.lexists(meta := os.path.join(self.path, 'metadata.yaml')):
                 storage, names, listed, self._t0, self._known = read_metadata(meta)
                 if storage not in ('mcap', 'sqlite3', ''):
                     raise BagError(f"unsupported bag storage '{storage}' (mcap, sqlite3 are)")
@@ -770,10 +724,8 @@ def recover_bag(path: str | os.PathLike[str]) -> list[str]:
     if not os.path.lexists(path):
         raise BagError(f'no such bag: {path}')
     known: dict[int, tuple[str, str]] = {}
-    if not os.path.isdir(path):
-        _check_regular(path)
-        files = [path]
-    else:
+    files = [path]
+    if os.path.isdir(path):
         names = {n for n in os.listdir(path) if n.endswith('.mcap')}
         if os.path.lexists(os.path.join(path, 'metadata.yaml')):
             try:
