@@ -19,7 +19,7 @@ ROSDEP_KEYS = {
     'scipy': 'python3-scipy', 'numba': 'python3-numba', 'casadi': 'python3-casadi',
     'osqp': 'python3-osqp', 'dask': 'python3-dask', 'distributed': 'python3-distributed',
     'PIL': 'python3-pil', 'mpl_toolkits': 'python3-matplotlib', 'imageio': 'python3-imageio',
-    'lz4': 'python3-lz4',
+    'lz4': 'python3-lz4', 'rosbags': 'python3-rosbags',
     'zstandard': 'python3-zstandard', 'backports': 'python3-zstandard',
     'compression': 'python3-zstandard',   # compression.zstd: Python 3.14's own, else a pip one
 }

@@ -25,8 +25,7 @@
   <exec_depend>launch_ros</exec_depend>
   <exec_depend>rcl_interfaces</exec_depend>
   <exec_depend>python3-mcap</exec_depend>
-  <exec_depend>python3-lz4</exec_depend>
-  <exec_depend>python3-zstandard</exec_depend>
+  <exec_depend>python3-rosbags</exec_depend>
   <test_depend>python3-pytest</test_depend>
 
   <export>

@@ -154,7 +154,8 @@ def read_metadata(meta: str) -> tuple[str, list[str], dict[str, TopicInfo], Opti
     try:
         _check_regular(meta)
         with open(meta, encoding='utf-8') as f:
-            info = yaml.safe_load(f)['rosbag2_bagfile_information']
+            info = yaml.load(f, getattr(yaml, 'CSafeLoader', yaml.SafeLoader))[
+                'rosbag2_bagfile_information']
         listed = {m['name']: TopicInfo(
             m['name'], str(m['type']), _qos_dicts(m.get('offered_qos_profiles')),
             int(t.get('message_count', 0)), str(m.get('type_description_hash') or ''))
@@ -518,7 +519,7 @@ class _Source:
             if kind == 'mcap' and not summary_intact(path):
                 raise ValueError('no intact summary')
             with RosbagsReader(Path(path)) as r:
-                self.topics: dict[str, TopicInfo] = {}
+                self.topics: dict[str, Any] = {}
                 for c in r.connections:
                     if c.ext.serialization_format == 'cdr':
                         self.topics.setdefault(c.topic, TopicInfo(
@@ -601,9 +602,11 @@ class BagReader:
         self.storage_identifier = kinds.pop()
         self._sources = [_Source(f, self.storage_identifier, self) for f in self.files]
         self._topics: dict[str, TopicInfo] = {}
-        for name, info in ((n, i) for s in self._sources for n, i in s.topics.items()):
-            self._topics.setdefault(name, dataclasses.replace(info, message_count=0)) \
-                .message_count += info.message_count
+        for source in self._sources:   # then each keeps its topics' names only
+            for name, info in source.topics.items():
+                self._topics.setdefault(name, dataclasses.replace(info, message_count=0)) \
+                    .message_count += info.message_count
+            source.topics = dict.fromkeys(source.topics)
         diffs = []
         for name in sorted(set(listed) | set(self._topics)):
             a, b = listed.get(name, TopicInfo(name, '')), self._topics.get(name)

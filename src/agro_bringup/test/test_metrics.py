@@ -292,7 +292,7 @@ def test_report_warns_when_metadata_yaml_disagrees_with_the_files(tmp_path, synt
     assert '/mode is listed as std_msgs/msg/String, the files hold agro_msgs/msg/Mode' in line
 
 
-def _session_bag(path, seconds, rate_hz=200):
+def _session_bag(path, seconds, rate_hz=100):
     """Write a robot session at rest with a throw in its last second, split every 2 s."""
     from sensor_msgs.msg import Imu
     rest, fall, impact = Imu(), Imu(), Imu()
@@ -302,7 +302,7 @@ def _session_bag(path, seconds, rate_hz=200):
                                                  ('impact', impact))}
     n = int(seconds * rate_hz)
     # chunks of about 0.1 s, as the recorder's flushes make them
-    with BagWriter(path, chunk_size_bytes=20 * len(data['rest']),
+    with BagWriter(path, chunk_size_bytes=10 * len(data['rest']),
                    max_file_duration_s=2.0) as bag:
         bag.add_topic('/imu/data', 'sensor_msgs/msg/Imu')
         for k in range(n):
@@ -313,14 +313,19 @@ def _session_bag(path, seconds, rate_hz=200):
 
 
 def test_report_reads_a_long_bag_in_the_memory_of_a_short_one(tmp_path):
-    """series_from_bag (agro report) streams: its peak heap does not grow with the bag."""
+    """series_from_bag (agro report) streams: its peak heap does not grow with the bag.
+
+    Both bags are longer than the report's window before the release (PRE_RELEASE_S).
+    """
     import tracemalloc
+    lengths = (2 * metrics.PRE_RELEASE_S, 20 * metrics.PRE_RELEASE_S)
+    bags = {s: (tmp_path / f'b{s:g}', _session_bag(tmp_path / f'b{s:g}', s)) for s in lengths}
+    metrics.series_from_bag(BagReader(bags[lengths[0]][0]))   # warm the caches
     peaks = []
-    for seconds in (4, 40):
-        n = _session_bag(tmp_path / f'b{seconds}', seconds)
+    for path, n in bags.values():
         tracemalloc.start()
-        found = metrics.series_from_bag(BagReader(tmp_path / f'b{seconds}'))
+        found = metrics.series_from_bag(BagReader(path))
         peaks.append(tracemalloc.get_traced_memory()[1])
         tracemalloc.stop()
-        assert found.series.imu_t_s[-1] == pytest.approx((n - 1) / 200 + 1.0)
-    assert peaks[1] < 1.5 * peaks[0], peaks     # 10 x the messages and files
+        assert found.series.imu_t_s[-1] == pytest.approx((n - 1) / 100 + 1.0)
+    assert peaks[1] < 1.5 * peaks[0], peaks      # 10 x the messages and files
