@@ -398,19 +398,15 @@ class McapSalvage:
                  known: Optional[dict[int, tuple[str, str]]] = None) -> None:
         self.path, self.name, self._note, self._time = path, os.path.basename(path), note, \
             time_text
-        self.known = dict(known or {})
-        self.schemas: dict[int, rec.Schema] = {}
-        self.channels: dict[int, rec.Channel] = {}
-        self.counts: dict[int, int] = {}
+        self.known, self.schemas, self.channels, self.counts = dict(known or {}), {}, {}, {}
         self.first_ns: Optional[int] = None
         self.last_ns: Optional[int] = None
         self.ordered, self.truncated, self.damaged, self.complete = True, False, False, False
         _check_regular(path)
         with open(path, 'rb') as f:
-            self.size = f.seek(0, os.SEEK_END)
-            f.seek(0)
             if f.read(8) != MAGIC:
                 raise BagError(f'{path} is not an MCAP file')
+            self.size = f.seek(0, os.SEEK_END)
 
     def _read(self, mm: Any, pos: int) -> tuple[Optional[tuple[int, int]], Any]:
         """Return ((opcode, length) or None: no record header, records or _Damage) at pos."""
@@ -530,7 +526,7 @@ class _Source:
         except Exception as e:  # noqa: BLE001 - rosbags refuses it: salvage what is there
             if kind != 'mcap':
                 raise BagError(f'{path} is not a readable sqlite3 bag ({e})') from None
-            self.salvage = reader._scanning = self._salvage()
+            self.salvage = self._salvage()
             for _ in self.salvage.records():
                 pass
             self.start, self.end = self.salvage.first_ns, self.salvage.last_ns
@@ -576,7 +572,6 @@ class BagReader:
         self.warnings: list[str] = []
         self._t0: Optional[int] = None
         self._known: dict[int, tuple[str, str]] = {}
-        self._scanning: Optional[McapSalvage] = None
         self._sources: list[_Source] = []
         listed: dict[str, TopicInfo] = {}
         if not os.path.lexists(self.path):
@@ -630,10 +625,7 @@ class BagReader:
             self.warnings.append(text)
 
     def _time_text(self, t_ns: int) -> str:
-        starts = [s.start for s in self._sources if s.start is not None]
-        if self._scanning and self._scanning.first_ns is not None:
-            starts.append(self._scanning.first_ns)
-        ref = self._t0 or min(starts, default=None)
+        ref = self._t0 or self.start_ns
         return f'{t_ns * 1e-9:.3f} s' if ref is None else \
             f'{(t_ns - ref) * 1e-9:.3f} s from the start'
 
