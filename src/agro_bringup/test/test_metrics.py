@@ -255,3 +255,77 @@ def test_held_to_end_is_the_first_index_of_the_last_run():
     assert metrics.held_to_end([True, True]) == 0
     assert metrics.held_to_end([True, False]) is None
     assert metrics.held_to_end([]) is None
+
+
+def test_report_warns_when_metadata_yaml_disagrees_with_the_files(tmp_path, synthetic_throw,
+                                                                   capsys):
+    """A doctored metadata.yaml (counts and a type): one warning line, the report is made."""
+    import json
+    import yaml
+    from agro_bringup.cli import main
+    throw = synthetic_throw()
+    bag_dir = tmp_path / 'throw'
+    with BagWriter(bag_dir) as bag:
+        for topic, msg, t_ns in throw.messages:
+            if not bag.has_topic(topic):
+                bag.add_topic(topic, f'{type(msg).__module__.split(".")[0]}/msg/'
+                              f'{type(msg).__name__}')
+            bag.write(topic, serialize_message(msg), t_ns)
+    assert main(['report', str(bag_dir), '--json']) == 0
+    honest = capsys.readouterr()
+    assert 'warning' not in honest.err
+    meta = bag_dir / 'metadata.yaml'
+    doc = yaml.safe_load(meta.read_text())
+    for entry in doc['rosbag2_bagfile_information']['topics_with_message_count']:
+        if entry['topic_metadata']['name'] == '/imu/data':
+            entry['message_count'] += 7
+        if entry['topic_metadata']['name'] == '/mode':
+            entry['topic_metadata']['type'] = 'std_msgs/msg/String'
+    meta.write_text(yaml.safe_dump(doc, sort_keys=False))
+    assert main(['report', str(bag_dir), '--json']) == 0
+    doctored = capsys.readouterr()
+    assert json.loads(doctored.out) == json.loads(honest.out)   # the files are read
+    (line,) = [w for w in doctored.err.splitlines() if 'metadata.yaml' in w]
+    assert line.startswith('agro report: warning: metadata.yaml disagrees')
+    n_imu = sum(1 for topic, _, _ in throw.messages if topic == '/imu/data')
+    assert f'/imu/data: {n_imu + 7} messages listed, {n_imu} in the files' in line
+    assert '/mode is listed as std_msgs/msg/String, the files hold agro_msgs/msg/Mode' in line
+
+
+def _session_bag(path, seconds, rate_hz=100):
+    """Write a robot session at rest with a throw in its last second, split every 2 s."""
+    from sensor_msgs.msg import Imu
+    rest, fall, impact = Imu(), Imu(), Imu()
+    rest.linear_acceleration.z, fall.linear_acceleration.z = 9.81, 0.1
+    impact.linear_acceleration.z = 80.0
+    data = {k: serialize_message(m) for k, m in (('rest', rest), ('fall', fall),
+                                                 ('impact', impact))}
+    n = int(seconds * rate_hz)
+    # chunks of about 0.1 s, as the recorder's flushes make them
+    with BagWriter(path, chunk_size_bytes=10 * len(data['rest']),
+                   max_file_duration_s=2.0) as bag:
+        bag.add_topic('/imu/data', 'sensor_msgs/msg/Imu')
+        for k in range(n):
+            kind = 'fall' if n - rate_hz <= k < n - rate_hz // 2 else \
+                'impact' if k == n - rate_hz // 2 else 'rest'
+            bag.write('/imu/data', data[kind], 10 ** 9 + k * 10 ** 9 // rate_hz)
+    return n
+
+
+def test_report_reads_a_long_bag_in_the_memory_of_a_short_one(tmp_path):
+    """series_from_bag (agro report) streams: its peak heap does not grow with the bag.
+
+    Both bags are longer than the report's window before the release (PRE_RELEASE_S).
+    """
+    import tracemalloc
+    lengths = (2 * metrics.PRE_RELEASE_S, 20 * metrics.PRE_RELEASE_S)
+    bags = {s: (tmp_path / f'b{s:g}', _session_bag(tmp_path / f'b{s:g}', s)) for s in lengths}
+    metrics.series_from_bag(BagReader(bags[lengths[0]][0]))   # warm the caches
+    peaks = []
+    for path, n in bags.values():
+        tracemalloc.start()
+        found = metrics.series_from_bag(BagReader(path))
+        peaks.append(tracemalloc.get_traced_memory()[1])
+        tracemalloc.stop()
+        assert found.series.imu_t_s[-1] == pytest.approx((n - 1) / 100 + 1.0)
+    assert peaks[1] < 1.5 * peaks[0], peaks      # 10 x the messages and files
