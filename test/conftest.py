@@ -120,8 +120,23 @@ class LaunchFiles:
 
 
 @pytest.fixture
-def describe(monkeypatch) -> LaunchFiles:
-    """``describe('sim.launch.py')``: the LaunchDescription of an installed launch file."""
+def robot_key(tmp_path, monkeypatch) -> str:
+    """A robot key (``agro key init``) in tmp_path, the default key of this test.
+
+    ``$AGRO_KEY_FILE`` names it, as on a robot whose key is not in ~/.config/agro.
+    """
+    from agro_control import signing
+    path = signing.write_key(str(tmp_path / 'agro_key' / 'robot.key'))
+    monkeypatch.setenv(signing.KEY_FILE_ENV, path)
+    return path
+
+
+@pytest.fixture
+def describe(monkeypatch, robot_key) -> LaunchFiles:
+    """``describe('sim.launch.py')``: the LaunchDescription of an installed launch file.
+
+    With a robot key (:func:`robot_key`): robot.launch.py refuses to start without one.
+    """
     return LaunchFiles(monkeypatch)
 
 

@@ -36,9 +36,11 @@ def entry_of(node) -> dict[str, Any]:
     dicts = [p for p in kw['parameters'] if isinstance(p, dict)]
     sim_time = [d['use_sim_time'] for d in dicts if 'use_sim_time' in d]
     assert len(sim_time) == 1, kw['parameters']
+    fixed = {k: v for d in dicts for k, v in d.items()
+             if k != 'use_sim_time' and type(v).__name__ != 'LaunchConfiguration'}
     return {'package': kw['package'], 'executable': kw['executable'], 'name': kw['name'],
             'config': [os.path.basename(p) for p in files], 'use_sim_time': sim_time[0],
-            'env': dict(kw.get('additional_env') or {})}
+            'parameters': fixed, 'env': dict(kw.get('additional_env') or {})}
 
 
 LAUNCH_FILES = {'sim': 'sim.launch.py', 'robot': 'robot.launch.py'}

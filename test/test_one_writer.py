@@ -21,7 +21,7 @@ def _overrides(graph, tmp_path):
 
 
 @pytest.mark.parametrize('graph', sorted(GRAPHS))
-def test_each_actuator_topic_has_exactly_one_publisher(graph, tmp_path):
+def test_each_actuator_topic_has_exactly_one_publisher(graph, tmp_path, robot_key):
     names = [s.name for s in GRAPHS[graph]]
     with GraphRunner(names, use_sim_time=graph == 'sim',
                      overrides=_overrides(graph, tmp_path)) as runner:

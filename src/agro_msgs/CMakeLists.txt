@@ -14,6 +14,7 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/Touchdown.msg"
   "msg/ModeSetpoint.msg"
   "msg/ModeDetection.msg"
+  "srv/SignedArm.srv"
   DEPENDENCIES std_msgs geometry_msgs
 )
 

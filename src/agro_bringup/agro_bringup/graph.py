@@ -22,6 +22,7 @@ from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
+from agro_control import signing
 from agro_control.param_spec import ParamError
 from agro_control.ros_params import ALWAYS_ALLOWED
 from agro_sim.scenarios import scenario_names
@@ -72,6 +73,58 @@ control and recorder)."""
 
 ALL_NODES: dict[str, NodeSpec] = {s.name: s for g in GRAPHS.values() for s in g}
 SIM_TIME_GRAPHS = {'sim'}
+
+KEYED_GRAPHS = {'robot'}
+"""Graphs that run only with the robot key: each node of :data:`KEYED_NODES` in them gets
+``key_file`` (signed ``/mode``, commands and arm requests, agro_control.signing)."""
+
+KEYED_NODES = ('mode_manager', 'attitude_controller', 'odrive_front', 'odrive_rear',
+               'servo_driver', 'rc_bridge', 'sim')
+"""The nodes that sign or verify (they declare ``key_file``)."""
+
+ACTUATOR_DRIVERS = ('odrive_front', 'odrive_rear', 'servo_driver')
+"""The nodes that move the robot: never started without the robot key."""
+
+GRAPH_PARAMETERS: dict[str, dict[str, dict[str, Any]]] = {
+    'sim': {'mode_manager': {'allow_unsigned_arm': True}},
+    'robot': {},
+}
+"""Parameters a graph sets on its nodes beyond their files (like ``use_sim_time``): the
+simulator keeps the plain ``arm`` service; the robot arms only signed or by its RC switch."""
+
+
+def require_key(path: Optional[str] = None, *, what: str = 'the actuator drivers') -> str:
+    """Return the key file a keyed graph runs with (default :func:`signing.default_key_path`).
+
+    Raises :class:`~agro_control.param_spec.ParamError` (one line naming ``agro key init``)
+    when it is missing or unusable.
+    """
+    path = os.path.abspath(os.path.expanduser(path or signing.default_key_path()))
+    try:
+        signing.load_key(path)
+    except signing.KeyFileError as exc:
+        raise ParamError(f'not starting {what} without the robot key: {exc}') from None
+    return path
+
+
+def fixed_parameters(names: Iterable[str], key_file: Optional[str] = None
+                     ) -> dict[str, dict[str, Any]]:
+    """``{node: {parameter: value}}`` a graph of ``names`` sets beyond the nodes' files.
+
+    The sim graph's (:data:`GRAPH_PARAMETERS`) when the simulator is in it, and
+    ``key_file`` for every keyed node when given.
+    """
+    names = list(names)
+    out: dict[str, dict[str, Any]] = {}
+    if 'sim' in names:
+        for node, params in GRAPH_PARAMETERS['sim'].items():
+            if node in names:
+                out.setdefault(node, {}).update(params)
+    if key_file:
+        for node in names:
+            if node in KEYED_NODES:
+                out.setdefault(node, {})['key_file'] = key_file
+    return out
 
 
 @dataclasses.dataclass(frozen=True)
@@ -215,6 +268,9 @@ class GraphRunner:
         EventsExecutor); None: :func:`default_executor` (:data:`SIM_EXECUTOR` for the sim
         in lockstep or paced, else 'single').
     :param namespace: namespace of every node (``/agro2``), as ``-r __ns:=`` would give.
+    :param key_file: the robot key, given to every node of :data:`KEYED_NODES` as
+        ``key_file``; required (a one-line :class:`ParamError` naming ``agro key init``)
+        when an actuator driver is in ``names``.
 
     An exception out of a node's callback does not end the graph: the runner logs it (once
     per node and exception type), forces FAULT (:meth:`fault`) and keeps spinning.
@@ -222,7 +278,8 @@ class GraphRunner:
 
     def __init__(self, names: Iterable[str], *, use_sim_time: bool = False,
                  overrides: Optional[Mapping[str, Mapping[str, Any]]] = None,
-                 executor: Optional[str] = None, namespace: str = '') -> None:
+                 executor: Optional[str] = None, namespace: str = '',
+                 key_file: Optional[str] = None) -> None:
         names = list(names)
         unknown = [n for n in names if n not in ALL_NODES]
         if unknown:
@@ -232,6 +289,13 @@ class GraphRunner:
         if stray:
             raise ParamError(f"-p for node {stray[0]}, which is not in this graph "
                              f"({', '.join(names)})")
+        drivers = [n for n in names if n in ACTUATOR_DRIVERS]
+        if drivers and not key_file:
+            key_file = require_key(what=', '.join(drivers))
+        merged = fixed_parameters(names, key_file)
+        for node, params in (overrides or {}).items():
+            merged.setdefault(node, {}).update(params)
+        overrides = merged
         self.namespace = namespace
         self.faults: list[str] = []
         """One line per callback exception the runner caught (node: exception)."""
@@ -371,18 +435,25 @@ a message module is first imported, so it must be set before the process starts;
 sets it too."""
 
 
-def launch_entries(graph: str, *, use_sim_time: Optional[bool] = None) -> list[dict[str, Any]]:
+def launch_entries(graph: str, *, use_sim_time: Optional[bool] = None,
+                   key_file: Optional[str] = None) -> list[dict[str, Any]]:
     """Return what a launch file starts for a graph.
 
-    Package, executable, name, parameter files and use_sim_time of each node, in order
-    (used by launch/*.launch.py and the tests).
+    Package, executable, name, parameter files, use_sim_time and the graph's own parameters
+    (:func:`fixed_parameters`; ``key_file`` for a keyed graph) of each node, in order (used
+    by launch/*.launch.py and the tests). A keyed graph without ``key_file`` raises the
+    one-line :class:`ParamError` of :func:`require_key`.
     """
     if graph not in GRAPHS:
         raise ValueError(f"unknown graph '{graph}' (known: {', '.join(GRAPHS)})")
     sim_time = graph in SIM_TIME_GRAPHS if use_sim_time is None else use_sim_time
+    if graph in KEYED_GRAPHS and not key_file:
+        key_file = require_key()
+    names = [s.name for s in GRAPHS[graph]]
+    fixed = fixed_parameters(names, key_file if graph in KEYED_GRAPHS else None)
     return [{'package': s.package, 'executable': s.executable, 'name': s.name,
              'config': list(s.config), 'use_sim_time': sim_time and s.name != 'sim',
-             'env': dict(NODE_ENV)}
+             'parameters': fixed.get(s.name, {}), 'env': dict(NODE_ENV)}
             for s in GRAPHS[graph]]
 
 
@@ -392,20 +463,26 @@ def launch_description(graph: str) -> Any:
     Every node of the graph table with its installed parameter files in order, then one dict
     of ``use_sim_time`` and the node's launch arguments (launch_ros writes it to a temporary
     parameter file, the last one, so with the files' section names it always wins), all in
-    the namespace of the ``namespace`` argument. Imports ``launch`` only when called.
+    the namespace of the ``namespace`` argument. Imports ``launch`` only when called. The
+    robot graph needs the robot key (``$AGRO_KEY_FILE``, else ``~/.config/agro/robot.key``):
+    without it this raises one line naming ``agro key init`` and nothing starts.
     """
     from launch import LaunchDescription
     from launch.actions import DeclareLaunchArgument
     from launch.substitutions import LaunchConfiguration
     from launch_ros.actions import Node as LaunchNode
 
+    try:
+        entries = launch_entries(graph)
+    except ParamError as exc:
+        raise RuntimeError(f'{graph}.launch.py: {exc}') from None
     config = config_dir()
     actions: list[Any] = [DeclareLaunchArgument(a.name, default_value=a.default,
                                                 description=a.description)
                           for a in LAUNCH_ARGUMENTS[graph]]
-    for entry in launch_entries(graph):
+    for entry in entries:
         params: list[Any] = [os.path.join(config, f) for f in entry['config']]
-        params.append({'use_sim_time': entry['use_sim_time'],
+        params.append({'use_sim_time': entry['use_sim_time'], **entry['parameters'],
                        **{p: LaunchConfiguration(a) for p, a in
                           node_launch_arguments(graph, entry['name']).items()}})
         actions.append(LaunchNode(package=entry['package'], executable=entry['executable'],
@@ -423,9 +500,13 @@ def runner_entries(runner: GraphRunner) -> list[dict[str, Any]]:
         if name not in ALL_NODES:
             continue
         spec = ALL_NODES[name]
+        keys = set(fixed_parameters(runner.nodes).get(name, {}))
+        if name in KEYED_NODES and node.get_parameter('key_file').value:
+            keys.add('key_file')
         out.append({'package': spec.package, 'executable': spec.executable,
                     'name': node.get_name(), 'config': list(spec.config),
                     'use_sim_time': bool(node.get_parameter('use_sim_time').value),
+                    'parameters': {k: node.get_parameter(k).value for k in sorted(keys)},
                     'env': {k: os.environ.get(k, '') for k in NODE_ENV}})
     return out
 

@@ -21,6 +21,9 @@ sample and carrying the ``session`` of the live ``mode``:
 - a ``mode`` that disarms or FAULTs stops the wheels at once (zero torque, steering held),
   and while the live ``mode`` is disarmed or FAULT every answer is that stop.
 
+With a robot key (``key_file``) it follows only a ``mode`` signed with it (fresh, its
+counter rising) and signs both commands (:mod:`agro_control.signing`).
+
 So the hand-over is decided per sample by this node alone, in any process layout. With
 ``enabled`` false the law commands zero wheel torque and the steering at alpha, beta = 0
 (the "controller off" comparison). The design: docs/ARCHITECTURE.md, "One writer of the
@@ -39,7 +42,7 @@ from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
 from rclpy.node import Node
 from sensor_msgs.msg import Imu, JointState
 
-from agro_control import interfaces as ifc
+from agro_control import interfaces as ifc, signing
 from agro_control.attitude_law import FreefallController
 from agro_control.markers_ros import MarkerPublisher
 from agro_control.min_time_law import MinTimeController
@@ -47,7 +50,8 @@ from agro_control.mode_machine import ModeConfig, ModeMachine, ModeState, Transi
 from agro_control.msg_conv import JointReader, imu_finite, stamp_ns, stamp_s
 from agro_control.node_main import run_node
 from agro_control.param_spec import Param
-from agro_control.ros_params import (declare_params, declare_robot_params,
+from agro_control.gate_ros import mode_seal, sign_steering, sign_wheels
+from agro_control.ros_params import (declare_params, declare_robot_params, load_key_param,
                                      named_param_errors, refuse_undeclared)
 from agro_control.wheel_mode import WheelMode
 
@@ -111,6 +115,7 @@ PARAMS = {
                                 '', 0.0, 10.0),
     'allocation_damping_nm': Param(1e-3, 'damping of the reported unbounded allocation',
                                    'N m', 0.0, 10.0),
+    'key_file': signing.KEY_FILE_PARAM,
 }
 
 
@@ -122,6 +127,11 @@ class AttitudeController(Node):
         self.robot = declare_robot_params(self)
         p = declare_params(self, PARAMS)
         refuse_undeclared(self)
+        key = load_key_param(self, p['key_file'])
+        self.signer = signing.Signer(key) if key is not None else None
+        self.verifier = signing.Verifier(key) if key is not None else None
+        self.modes_refused = 0
+        """``mode`` messages not followed: unsigned, mis-signed or replayed (keyed only)."""
         with named_param_errors(self):
             law = {'pd': FreefallController, 'min-time': MinTimeController}[p['law']]
             self.control = law.from_mapping(self.robot, p)
@@ -207,6 +217,16 @@ class AttitudeController(Node):
             self._follow(self._mode)
 
     def _on_mode(self, msg: Mode) -> None:
+        if self.verifier is not None:
+            seal = mode_seal(msg)
+            kind, detail = self.verifier.check(signing.MODE, msg.session, seal.counter,
+                                               seal.data, seal.mac)
+            if kind:
+                self.modes_refused += 1
+                self.get_logger().warning(f'ignored a mode ({kind}: {detail}; '
+                                          f'{self.modes_refused} so far)',
+                                          throttle_duration_sec=1.0)
+                return
         self._mode = msg
         self.session = int(msg.session)
         self._follow(msg)
@@ -312,11 +332,15 @@ class AttitudeController(Node):
         wheel.mode = int(mode)
         wheel.setpoint = setpoint
         wheel.session = self.session
+        if self.signer is not None:
+            sign_wheels(self.signer, wheel)
         self.wheel_pub.publish(wheel)
         msg = self._steering_msg
         msg.header.stamp = stamp
         msg.angle = steering
         msg.session = self.session
+        if self.signer is not None:
+            sign_steering(self.signer, msg)
         self.steering_pub.publish(msg)
         self._commanded_steering = steering.copy()
 

@@ -4,7 +4,10 @@ Subscribes ``imu/data``, ``cmd_vel`` (keep last 1), ``/diagnostics`` and ``steer
 publishes ``mode`` (transient local, on every change and at ``mode_rate_hz``), its
 detection thresholds on ``mode_manager/detection`` (transient local) and, for every IMU
 sample, its set-point on ``mode_manager/setpoint`` (agro_msgs/ModeSetpoint, stamped with the
-sample); serves ``arm`` (std_srvs/SetBool). It writes no actuator topic: the attitude
+sample); serves ``arm`` (std_srvs/SetBool: disarming always, arming only with
+``allow_unsigned_arm``) and ``arm_signed`` (agro_msgs/SignedArm: a request signed with the
+robot key, from ``agro arm`` or rc_bridge). With a robot key (``key_file``) every ``mode``
+is signed (:mod:`agro_control.signing`). It writes no actuator topic: the attitude
 controller is their only writer and forwards these set-points (docs/ARCHITECTURE.md, "One
 writer of the actuators"). The logic is :class:`agro_control.mode_machine.ModeMachine`,
 :class:`agro_control.ground_drive.ModeCommander` and
@@ -23,6 +26,7 @@ import threading
 from typing import Optional
 
 from agro_msgs.msg import Mode, ModeDetection, ModeSetpoint
+from agro_msgs.srv import SignedArm
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from geometry_msgs.msg import Twist
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
@@ -30,14 +34,15 @@ from rclpy.node import Node
 from sensor_msgs.msg import Imu, JointState
 from std_srvs.srv import SetBool
 
-from agro_control import interfaces as ifc
+from agro_control import interfaces as ifc, signing
 from agro_control.diagnostic_names import DRIVER_NODES, DriverStatusFilter
 from agro_control.ground_drive import GroundDrive, GroundDriveConfig, ModeCommander, StickCheck
 from agro_control.mode_machine import ModeConfig, ModeMachine, ModeState, Transition
 from agro_control.msg_conv import JointReader, imu_finite, stamp_s
 from agro_control.node_main import run_node
 from agro_control.param_spec import Param, ParamError
-from agro_control.ros_params import (declare_params, declare_robot_params,
+from agro_control.gate_ros import sign_mode
+from agro_control.ros_params import (declare_params, declare_robot_params, load_key_param,
                                      named_param_errors, refuse_undeclared)
 
 PARAMS = {
@@ -79,6 +84,13 @@ PARAMS = {
                             '(simulation only)'),
     'mode_rate_hz': Param(20.0, 'steady mode republish rate (the actuators time mode out '
                           'after 0.25 s)', 'Hz', 5.0, 200.0),
+    'allow_unsigned_arm': Param(False, 'arm (std_srvs/SetBool) arms too: any process on the '
+                                'ROS domain can then arm the robot (the simulator graph sets '
+                                'it true); false: only arm_signed arms (agro arm, the RC arm '
+                                'switch), arm false still disarms'),
+    'signed_arm_max_age_s': Param(10.0, 'an arm_signed request signed longer ago than this '
+                                  "(by the caller's wall clock) is refused", 's', 0.1, 3600.0),
+    'key_file': signing.KEY_FILE_PARAM,
     'driver_nodes': Param(list(DRIVER_NODES), "driver node names, relative to this node's "
                           'namespace: an ERROR status of theirs on /diagnostics = FAULT',
                           min_length=1, nonempty=True),
@@ -103,6 +115,11 @@ class ModeManager(Node):
         self.robot = declare_robot_params(self)
         p = declare_params(self, PARAMS)
         refuse_undeclared(self)
+        key = load_key_param(self, p['key_file'])
+        self.signer = signing.Signer(key) if key is not None else None
+        self.arm_verifier = signing.Verifier(key, max_age_s=p['signed_arm_max_age_s']) \
+            if key is not None else None
+        self.allow_unsigned_arm = p['allow_unsigned_arm']
         if p['armed_on_start'] and not self.get_parameter('use_sim_time').value:
             raise ParamError(f'{self.get_name()}: parameter armed_on_start = true is only '
                              'allowed in simulation (use_sim_time true)')
@@ -138,6 +155,7 @@ class ModeManager(Node):
         self.create_subscription(JointState, ifc.STEERING_STATE_TOPIC, self._on_steering_state,
                                  ifc.SENSOR_QOS)
         self.create_service(SetBool, ifc.ARM_SERVICE, self._on_arm)
+        self.create_service(SignedArm, ifc.SIGNED_ARM_SERVICE, self._on_signed_arm)
         self.create_timer(1.0 / p['mode_rate_hz'], self._publish_mode)
         detection_pub.publish(ModeDetection(**dataclasses.asdict(mode_config)))
         self._publish_mode()
@@ -160,6 +178,8 @@ class ModeManager(Node):
             msg.armed = self.machine.armed
             msg.reason = self.machine.reason
             msg.session = self.session
+            if self.signer is not None:
+                sign_mode(self.signer, msg)
             self.mode_pub.publish(msg)
 
     def fault(self, reason: str) -> None:
@@ -261,11 +281,11 @@ class ModeManager(Node):
                         self._now_s(), f'{status.name}: {status.message}'),
                         self.get_clock().now().to_msg())
 
-    def _on_arm(self, request: SetBool.Request, response: SetBool.Response) -> SetBool.Response:
+    def _arm_or_disarm(self, arm: bool, via: str) -> tuple[bool, str]:
         with self._lock:
             now = self._now_s()
             tr = None
-            if request.data:
+            if arm:
                 refusal = self.sticks.refusal(now)
                 if refusal is not None and not self.machine.armed:
                     ok, message = False, refusal
@@ -275,10 +295,50 @@ class ModeManager(Node):
                 tr = self.machine.disarm(now)
                 ok, message = True, 'disarmed' if tr is not None else 'already disarmed'
             if not ok:
-                self.get_logger().warning(f'arm {message}')
+                self.get_logger().warning(f'{via}: arm {message}')
             self._apply(tr, self.get_clock().now().to_msg())
-            response.success, response.message = ok, message
+            return ok, message
+
+    def _on_arm(self, request: SetBool.Request, response: SetBool.Response) -> SetBool.Response:
+        if request.data and not self.allow_unsigned_arm:
+            response.success = False
+            response.message = (f'{ifc.ARM_SERVICE} does not arm this robot '
+                                '(allow_unsigned_arm false): arm with the RC arm switch or '
+                                '`agro arm` (signed); it still disarms')
+            self.get_logger().warning(f'refused an unsigned arm request on {ifc.ARM_SERVICE}',
+                                      throttle_duration_sec=1.0)
             return response
+        response.success, response.message = self._arm_or_disarm(request.data,
+                                                                 ifc.ARM_SERVICE)
+        return response
+
+    def _on_signed_arm(self, request: SignedArm.Request,
+                       response: SignedArm.Response) -> SignedArm.Response:
+        word = 'arm' if request.arm else 'disarm'
+        if self.arm_verifier is None:
+            response.success = False
+            response.message = 'this mode manager has no key_file: use arm (std_srvs/SetBool)'
+            return response
+        if request.session != self.session:
+            response.success = False
+            response.message = f'signed {word} for session {request.session}, this is ' \
+                f'session {self.session} (read it from mode)'
+            self.get_logger().warning(f'refused a signed {word}: {response.message}',
+                                      throttle_duration_sec=1.0)
+            return response
+        with self._lock:
+            kind, detail = self.arm_verifier.check(
+                signing.ARM, request.session, request.counter,
+                signing.arm_bytes(request.session, request.counter, request.arm),
+                bytes(request.mac))
+        if kind:
+            response.success, response.message = False, f'signed {word} refused: {kind} ' \
+                f'({detail})'
+            self.get_logger().warning(response.message, throttle_duration_sec=1.0)
+            return response
+        response.success, response.message = self._arm_or_disarm(request.arm,
+                                                                 ifc.SIGNED_ARM_SERVICE)
+        return response
 
 
 def main(args=None) -> None:

@@ -5,13 +5,15 @@ A node declares its own table with :func:`declare_params`, the robot's numbers w
 :func:`refuse_undeclared`. Nothing here reads a file: the values come from rcl.
 """
 import contextlib
-from typing import Any, Iterable, Iterator, Mapping
+from typing import Any, Iterable, Iterator, Mapping, Optional
 
-from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
+from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
+                                SetParametersResult)
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
 from agro_control.param_spec import Param, ParamError
+from agro_control.signing import KeyFileError, key_from_parameter
 
 _ROS_TYPES = {
     'bool': Parameter.Type.BOOL, 'int': Parameter.Type.INTEGER,
@@ -91,7 +93,8 @@ def refuse_undeclared(node: Node, allowed: Iterable[str] = ()) -> None:
     """Raise :class:`ParamError` if this node was given a parameter it did not declare.
 
     By a parameter file or ``-p``: a typo such as ``imu_timeout:=0.001`` is refused, not
-    ignored.
+    ignored. Then every parameter is locked (:func:`lock_parameters`): call this after the
+    last declaration.
     """
     declared = set(node._parameters) | set(ALWAYS_ALLOWED) | set(allowed)  # noqa: SLF001
     unknown = sorted(n for n in node._parameter_overrides   # noqa: SLF001
@@ -101,6 +104,34 @@ def refuse_undeclared(node: Node, allowed: Iterable[str] = ()) -> None:
             if len(unknown) > 1 else ''
         raise ParamError(f'{node.get_name()}: unknown parameter {unknown[0]}{more}; '
                          f'see ros2 param list or the README')
+    lock_parameters(node)
+
+
+def lock_parameters(node: Node) -> None:
+    """Refuse, with a reason, every later request to set a parameter of ``node``.
+
+    The node's own are declared read-only already; this covers the ones rclpy declares
+    itself, ``use_sim_time`` above all (set true on a robot without ``/clock`` it would
+    stop the node's clock: no ``/mode``, no IMU watchdog). A node reads its parameters once
+    at start: change one by restarting the node.
+    """
+    def refuse(params: list[Parameter]) -> SetParametersResult:
+        names = ', '.join(p.name for p in params)
+        return SetParametersResult(successful=False, reason=(
+            f'{node.get_name()}: parameters are read-only at runtime ({names}); restart '
+            'the node with the new value'))
+    node.add_on_set_parameters_callback(refuse)
+
+
+def load_key_param(node: Node, path: str) -> Optional[bytes]:
+    """Return the robot key of a ``key_file`` parameter value (None for '').
+
+    An unusable file is a :class:`ParamError` naming the node, the parameter and the fix.
+    """
+    try:
+        return key_from_parameter(path)
+    except KeyFileError as exc:
+        raise ParamError(f'{node.get_name()}: parameter key_file: {exc}') from None
 
 
 @contextlib.contextmanager

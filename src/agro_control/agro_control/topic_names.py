@@ -93,11 +93,13 @@ ACTUATOR_TOPICS = (WHEEL_COMMAND_TOPIC, STEERING_COMMAND_TOPIC)
 """The topics the actuators obey; their one writer is ``attitude_controller``."""
 
 ARM_SERVICE = 'arm'                          # std_srvs/SetBool: true arms, false disarms
+SIGNED_ARM_SERVICE = 'arm_signed'            # agro_msgs/SignedArm: signed with the robot key
 IMU_ZERO_GYROS_SERVICE = 'imu/zero_gyros'    # std_srvs/Trigger
 IMU_RESET_EKF_SERVICE = 'imu/reset_ekf'      # std_srvs/Trigger
 
 SERVICES: dict[str, tuple[str, str]] = {
     ARM_SERVICE: ('std_srvs/srv/SetBool', 'mode_manager'),
+    SIGNED_ARM_SERVICE: ('agro_msgs/srv/SignedArm', 'mode_manager'),
     IMU_ZERO_GYROS_SERVICE: ('std_srvs/srv/Trigger', 'um7_driver or sim'),
     IMU_RESET_EKF_SERVICE: ('std_srvs/srv/Trigger', 'um7_driver or sim'),
 }

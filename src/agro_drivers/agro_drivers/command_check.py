@@ -18,6 +18,8 @@ import math
 import sys
 from typing import Any, Optional, Sequence
 
+from agro_control import signing
+
 # refusal kinds (the keys of the counts on /diagnostics)
 NO_MODE = 'no /mode'
 MODE_STALE = '/mode stale'
@@ -30,9 +32,14 @@ BAD_LENGTH = 'wrong length'
 NON_FINITE = 'non-finite'
 UNINITIALISED = 'uninitialised'
 BAD_MODE = 'unknown mode'
+UNSIGNED = signing.UNSIGNED
+BAD_MAC = signing.BAD_MAC
+REPLAYED = signing.REPLAYED
+SIGNATURE_KINDS = frozenset((UNSIGNED, BAD_MAC, REPLAYED))
+"""Refusals of a keyed driver: a command or ``/mode`` unsigned, mis-signed or replayed."""
 
 WARN_KINDS = frozenset((NO_MODE, MODE_STALE, TWO_SESSIONS, FOREIGN, WRONG_SESSION,
-                        BAD_LENGTH, NON_FINITE, UNINITIALISED, BAD_MODE))
+                        BAD_LENGTH, NON_FINITE, UNINITIALISED, BAD_MODE)) | SIGNATURE_KINDS
 """Refusals that point at something wrong in the graph (WARN); disarmed and FAULT are the
 gate doing its job (OK: the mode manager reports FAULT itself)."""
 

@@ -23,50 +23,56 @@ class CommandGate:
 
     Commands are obeyed only while a fresh ``/mode`` (judged on the driver's monotonic
     clock) from ``mode_manager`` says armed and not FAULT, no foreign node publishes
-    ``/mode`` or ``command_topic``, and the command carries the live ``/mode`` session
-    (:mod:`agro_control.actuator_gate`). The first refusal of each kind is logged; every
+    ``/mode`` or ``command_topic`` (nor two nodes of the expected name), and the command
+    carries the live ``/mode`` session (:mod:`agro_control.actuator_gate`); with ``key``
+    (the robot key), ``/mode`` and the command must also be signed with it, fresh and not
+    replayed (:mod:`agro_control.signing`). The first refusal of each kind is logged; every
     refusal is counted in the ``/ns/node: commands`` status (WARN after refusals that
     point at a fault in the graph, see :data:`agro_drivers.command_check.WARN_KINDS`).
 
     :param on_close: called with the reason whenever the gate closes (the driver goes to
         its safe output: zero torque, or servos held).
     :param check_period_s: how often the gate is re-judged without a command [s].
+    :param key: the robot key, or None (nothing verified).
     """
 
     def __init__(self, node: Node, *, command_topic: str, mode_timeout_s: float,
                  hardware_id: str, diagnostics_period_s: float,
                  on_close: Callable[[str], None],
-                 check_period_s: Optional[float] = None) -> None:
+                 check_period_s: Optional[float] = None, key: Optional[bytes] = None) -> None:
         self._node = node
+        self._topic = command_topic
         self._log = node.get_logger()
         self._hardware_id = hardware_id
         self._on_close = on_close
         self._foreign_texts: list[str] = []
         self.refusals = cc.Refusals()
         self.sub = GateSubscriber(node, now_s=time.monotonic, mode_timeout_s=mode_timeout_s,
-                                  command_topics=[command_topic], on_foreign=self._foreign)
+                                  command_topics=[command_topic], on_foreign=self._foreign,
+                                  key=key)
+        self.sub.on_mode_refused = self.refuse
         self._state_kind: Optional[str] = None      # '' = obeying, else a refusal kind
         self._pub = node.create_publisher(DiagnosticArray, DIAGNOSTICS_TOPIC, COMMAND_QOS)
         node.create_timer(diagnostics_period_s, self.publish)
         node.create_timer(check_period_s or mode_timeout_s / 5.0, self.watch)
 
     # -- per command ---------------------------------------------------------------------
-    def admit(self, session: int) -> bool:
+    def admit(self, session: int, msg: Any = None) -> bool:
         """Tell whether a command carrying ``session`` may be acted on now.
 
-        A refusal is counted, and logged if it is the first of its kind.
+        ``msg``: the command (its signature is verified when keyed). A refusal is counted,
+        and logged if it is the first of its kind.
         """
         self.sub.check_graph_if_changed()
-        why = self.sub.why_disabled()
-        if why:
-            self.refuse(cc.gate_kind(why), why)
+        kind, detail = self.sub.check(session, self._topic, msg)
+        if not kind:
+            return True
+        if kind in cc.SIGNATURE_KINDS or kind == cc.WRONG_SESSION:
+            self.refuse(kind, detail)
+        else:
+            self.refuse(cc.gate_kind(kind), kind)
             self.watch()
-            return False
-        if not self.sub.accept(session):
-            self.refuse(cc.WRONG_SESSION, f'command session {session}, /mode session '
-                                          f'{self.sub.gate.session}')
-            return False
-        return True
+        return False
 
     def refuse(self, kind: str, detail: str) -> None:
         """Count one refused command; log the first of each kind (and report it at once)."""

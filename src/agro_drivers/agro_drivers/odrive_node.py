@@ -26,8 +26,10 @@ from agro_control.interfaces import (COMMAND_QOS, SENSOR_QOS,
 from agro_control.node_main import run_node
 from agro_control.param_spec import Param, ParamError
 from agro_control.robot_model import WHEEL_NAMES
+from agro_control import signing
 from agro_control.ros_params import (declare_params, declare_robot_params,
-                                     named_param_errors, refuse_undeclared)
+                                     load_key_param, named_param_errors,
+                                     refuse_undeclared)
 from agro_msgs.msg import WheelCommand
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
@@ -65,6 +67,7 @@ PARAMS: dict[str, Param] = {
                             'gate: zero torque (the mode manager republishes it at 20 Hz)',
                             's', low=0.05, high=5.0),
     'diagnostics_period_s': Param(1.0, 'diagnostics period', 's', low=0.01, high=60.0),
+    'key_file': signing.KEY_FILE_PARAM,
 }
 """Every parameter of ``odrive_driver`` (the clamps are ``robot.motor_torque_limit_nm`` and
 ``robot.motor_no_load_speed_rad_s`` from the robot parameters)."""
@@ -93,6 +96,7 @@ class OdriveDriver(ros_common.SerialDriverNode, Node):
         # the clamps are the motor's own limits, from the robot parameters
         robot = declare_robot_params(self)
         refuse_undeclared(self)
+        key = load_key_param(self, p['key_file'])
         with named_param_errors(self):
             check_odrive_params(p)
         self.wheels = list(p['wheels'])
@@ -117,6 +121,7 @@ class OdriveDriver(ros_common.SerialDriverNode, Node):
                                 mode_timeout_s=p['mode_timeout_s'],
                                 hardware_id=hardware_id('odrive', p['port']),
                                 diagnostics_period_s=p['diagnostics_period_s'],
+                                key=key,
                                 on_close=lambda why: self._zero_torque())
         self.create_subscription(WheelCommand, WHEEL_COMMAND_TOPIC, self._on_command,
                                  COMMAND_QOS)
@@ -143,7 +148,7 @@ class OdriveDriver(ros_common.SerialDriverNode, Node):
             self.device.submit(codec.zero_torque_lines())
 
     def _on_command(self, msg: WheelCommand) -> None:
-        if not self.gate.admit(msg.session):
+        if not self.gate.admit(msg.session, msg):
             self._zero_torque()
             return
         if msg.mode not in (WheelCommand.MODE_TORQUE, WheelCommand.MODE_VELOCITY):

@@ -4,16 +4,24 @@ A worker thread reads the port (100000 baud 8E2; the signal inversion is the har
 job) and hands frames to the node through a queue and a guard condition. What a frame
 means (sticks, failsafe, frame-lost timer, arm-switch edges with neutral sticks, the
 disarm retry) is :class:`agro_drivers.rc_core.RcLogic`; this node declares the
-parameters, publishes the Twist and calls the arm service asynchronously.
+parameters, publishes the Twist and calls the arm service asynchronously: ``arm``
+(std_srvs/SetBool) without a key; with the robot key (``key_file``, the robot graph) the
+signed ``arm_signed`` (agro_msgs/SignedArm) for the session of the last verified ``mode``,
+the robot's own way to arm from the switch in the operator's hand.
 """
 from __future__ import annotations
 
 from typing import Any, Optional
 
-from agro_control.interfaces import ARM_SERVICE, CMD_VEL_TOPIC, COMMAND_QOS
+from agro_control import signing
+from agro_control.gate_ros import mac_field, mode_seal
+from agro_control.interfaces import (ARM_SERVICE, CMD_VEL_TOPIC, COMMAND_QOS, LATCHED_QOS,
+                                     MODE_TOPIC, SIGNED_ARM_SERVICE)
 from agro_control.node_main import run_node
 from agro_control.param_spec import Param, ParamError
-from agro_control.ros_params import declare_params, refuse_undeclared
+from agro_control.ros_params import declare_params, load_key_param, refuse_undeclared
+from agro_msgs.msg import Mode
+from agro_msgs.srv import SignedArm
 from geometry_msgs.msg import Twist
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
@@ -57,6 +65,7 @@ PARAMS: dict[str, Param] = {
     'check_period_s': Param(0.02, 'timeout and arm-retry check period', 's', low=0.001,
                             high=1.0),
     'diagnostics_period_s': Param(1.0, 'diagnostics period', 's', low=0.01, high=60.0),
+    'key_file': signing.KEY_FILE_PARAM,
 }
 """Every rc_bridge parameter: default, unit, range (the one source; yaml only overrides)."""
 
@@ -68,6 +77,7 @@ class RcBridge(ros_common.SerialDriverNode, Node):
         super().__init__('rc_bridge', **kwargs)
         p = declare_params(self, PARAMS)
         refuse_undeclared(self)
+        key = load_key_param(self, p['key_file'])
         if p['channels'][NUM_AXES] != UNUSED_CHANNEL and \
                 p['channels'][NUM_AXES] in p['channels'][:NUM_AXES]:
             raise ParamError(f"{self.get_name()}: parameter channels = {p['channels']}: the "
@@ -78,7 +88,14 @@ class RcBridge(ros_common.SerialDriverNode, Node):
         self._steady = Clock(clock_type=ClockType.STEADY_TIME)
 
         self.cmd_pub = self.create_publisher(Twist, CMD_VEL_TOPIC, COMMAND_QOS)
-        self.arm_client = self.create_client(SetBool, ARM_SERVICE)
+        self.signer = signing.Signer(key) if key is not None else None
+        self.session: Optional[int] = None      # of the last verified mode (keyed only)
+        if key is not None:
+            self._mode_verifier = signing.Verifier(key)
+            self.arm_client: Any = self.create_client(SignedArm, SIGNED_ARM_SERVICE)
+            self.create_subscription(Mode, MODE_TOPIC, self._on_mode, LATCHED_QOS)
+        else:
+            self.arm_client = self.create_client(SetBool, ARM_SERVICE)
         self._handoff = ros_common.WorkerHandoff(self, self._handle, QUEUE_MAX)
 
         self.parser = codec.SbusParser()
@@ -129,15 +146,31 @@ class RcBridge(ros_common.SerialDriverNode, Node):
         self._send_arm()
 
     # --- arm service -----------------------------------------------------------------------
+    def _on_mode(self, msg: Mode) -> None:
+        seal = mode_seal(msg)
+        if not self._mode_verifier.check(signing.MODE, msg.session, seal.counter, seal.data,
+                                         seal.mac)[0]:
+            self.session = int(msg.session)
+
     def _send_arm(self) -> None:
-        ready = self.arm_client.service_is_ready()
+        ready = self.arm_client.service_is_ready() and \
+            (self.signer is None or self.session is not None)
         if self.logic.arm.target is not None and not ready:
-            self.get_logger().warning(f'{ARM_SERVICE} not available yet',
+            name = ARM_SERVICE if self.signer is None else f'{SIGNED_ARM_SERVICE} or a ' \
+                'signed mode'
+            self.get_logger().warning(f'{name} not available yet',
                                       throttle_duration_sec=LOG_THROTTLE_S)
         value = self.logic.arm.take(ready)
         if value is None:
             return
-        future = self.arm_client.call_async(SetBool.Request(data=value))
+        if self.signer is None:
+            request: Any = SetBool.Request(data=value)
+        else:
+            assert self.session is not None
+            counter, mac = signing.sign_arm(self.signer, self.session, value)
+            request = SignedArm.Request(arm=value, session=self.session, counter=counter,
+                                        mac=mac_field(mac))
+        future = self.arm_client.call_async(request)
         future.add_done_callback(lambda f: self._arm_done(f, value))
 
     def _arm_done(self, future: Any, value: bool) -> None:

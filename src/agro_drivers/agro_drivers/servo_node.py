@@ -29,8 +29,10 @@ from agro_control.interfaces import (COMMAND_QOS, SENSOR_QOS,
 from agro_control.node_main import run_node
 from agro_control.param_spec import Param, ParamError
 from agro_control.robot_model import WHEEL_NAMES
+from agro_control import signing
 from agro_control.ros_params import (declare_params, declare_robot_params,
-                                     named_param_errors, refuse_undeclared)
+                                     load_key_param, named_param_errors,
+                                     refuse_undeclared)
 from agro_msgs.msg import SteeringCommand
 import numpy as np
 from rclpy.node import Node
@@ -73,6 +75,7 @@ PARAMS: dict[str, Param] = {
     'mode_timeout_s': Param(0.25, 'a /mode older than this (driver clock) closes the arming '
                             'gate: the servos hold', 's', low=0.05, high=5.0),
     'diagnostics_period_s': Param(1.0, 'diagnostics period', 's', low=0.01, high=60.0),
+    'key_file': signing.KEY_FILE_PARAM,
 }
 """Every parameter of ``servo_driver`` (the servo model's limits are
 ``robot.steering_rate_limit_rad_s``, ``robot.steering_accel_limit_rad_s2``,
@@ -106,6 +109,7 @@ class ServoDriver(ros_common.SerialDriverNode, Node):
         p = declare_params(self, PARAMS)
         robot = declare_robot_params(self)
         refuse_undeclared(self)
+        key = load_key_param(self, p['key_file'])
         with named_param_errors(self):
             self.calibration = servo_calibrations(p)
         self.channels = list(p['channels'])
@@ -124,6 +128,7 @@ class ServoDriver(ros_common.SerialDriverNode, Node):
                                 mode_timeout_s=p['mode_timeout_s'],
                                 hardware_id=hardware_id('maestro', p['port']),
                                 diagnostics_period_s=p['diagnostics_period_s'],
+                                key=key,
                                 on_close=lambda why: None)     # the servos hold
         self.create_subscription(SteeringCommand, STEERING_COMMAND_TOPIC, self._on_command,
                                  COMMAND_QOS)
@@ -139,7 +144,7 @@ class ServoDriver(ros_common.SerialDriverNode, Node):
             c[command_check.UNINITIALISED]
 
     def _on_command(self, msg: SteeringCommand) -> None:
-        if not self.gate.admit(msg.session):
+        if not self.gate.admit(msg.session, msg):
             return                                   # hold the last targets
         angles, kind, why = command_check.check_values(msg.angle, WHEEL_NAMES)
         if angles is None:

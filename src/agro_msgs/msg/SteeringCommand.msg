@@ -6,3 +6,9 @@
 std_msgs/Header header
 float64[4] angle         # steering angles [rad], wheel order above
 uint32 session           # agro_msgs/Mode.session of the /mode this command was made under
+uint64 counter           # signed: the writer's wall clock [ns], above its previous command's;
+                         # 0 when unsigned (simulation)
+uint8[32] mac            # HMAC-SHA256 under the robot key of the stream tag, session, counter,
+                         # stamp and angle (agro_control.signing.steering_bytes); all zero when
+                         # unsigned. A keyed driver refuses unsigned, mis-signed, replayed and
+                         # stale commands

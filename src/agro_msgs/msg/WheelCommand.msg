@@ -12,3 +12,9 @@ std_msgs/Header header
 uint8 mode               # MODE_TORQUE or MODE_VELOCITY
 float64[4] setpoint      # [N m] in MODE_TORQUE, [rad/s] in MODE_VELOCITY, wheel order above
 uint32 session           # agro_msgs/Mode.session of the /mode this command was made under
+uint64 counter           # signed: the writer's wall clock [ns], above its previous command's;
+                         # 0 when unsigned (simulation)
+uint8[32] mac            # HMAC-SHA256 under the robot key of the stream tag, session, counter,
+                         # stamp, mode and setpoint (agro_control.signing.wheel_bytes); all zero
+                         # when unsigned. A keyed driver refuses unsigned, mis-signed, replayed
+                         # (counter not rising) and stale (over 1 s) commands

@@ -59,7 +59,7 @@ from agro_control.node_main import run_node
 from agro_control.param_spec import ParamError, markdown_table
 from agro_control.robot_model import WHEEL_NAMES
 from agro_control.ros_params import declare_params, declare_robot_params, \
-    refuse_undeclared
+    load_key_param, refuse_undeclared
 from agro_msgs.msg import Mode, SteeringCommand, Touchdown, WheelCommand
 from agro_sim.dynamics import ContactParams
 from agro_sim.imu_model import ImuModel, ImuNoise
@@ -194,7 +194,7 @@ class SimNode(Node):
         self.gate = GateSubscriber(
             self, now_s=self.now_s, mode_timeout_s=p['mode_timeout_s'],
             command_topics=(io.WHEEL_COMMAND_TOPIC, io.STEERING_COMMAND_TOPIC),
-            on_foreign=self._report_foreign)
+            on_foreign=self._report_foreign, key=load_key_param(self, p['key_file']))
         self._armed_since_s: Optional[float] = None    # stamp of the /mode that armed
         self.mode_seen = False
         self.create_subscription(Mode, io.MODE_TOPIC, self._on_mode, io.LATCHED_QOS)
@@ -383,7 +383,7 @@ class SimNode(Node):
                                    'non-finite setpoint): zero torque',
                                    throttle_duration_sec=1.0)
             self._zero_torque()
-        elif not self._obeyed(io.WHEEL_COMMAND_TOPIC, msg.session):
+        elif not self._obeyed(io.WHEEL_COMMAND_TOPIC, msg):
             self._zero_torque()
         elif t_ns >= self.wheel_stamp_ns:
             self.wheel_stamp_ns = t_ns
@@ -399,7 +399,7 @@ class SimNode(Node):
         if angle.shape != (4,) or not np.all(np.isfinite(angle)):
             self.get_logger().warn('rejected a steering command (wrong length or '
                                    'non-finite)', throttle_duration_sec=1.0)
-        elif not self._obeyed(io.STEERING_COMMAND_TOPIC, msg.session):
+        elif not self._obeyed(io.STEERING_COMMAND_TOPIC, msg):
             pass                                    # the servos hold where they are
         elif t_ns >= self.steer_stamp_ns:
             self.steer_stamp_ns = t_ns
@@ -408,10 +408,10 @@ class SimNode(Node):
             self.got_steering = True
             self._maybe_advance()
 
-    def _obeyed(self, topic: str, session: int) -> bool:
+    def _obeyed(self, topic: str, msg: Any) -> bool:
         """Return the actuator gate's verdict on one command (counted when refused)."""
         self._publishers_changed(topic)
-        if self.gate.accept(session):
+        if self.gate.accept(msg.session, topic, msg):
             return True
         self.refused += 1
         return False

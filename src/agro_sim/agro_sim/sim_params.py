@@ -7,6 +7,7 @@ override them.
 """
 from __future__ import annotations
 
+from agro_control import signing
 from agro_control.param_spec import Param, defaults
 from agro_sim.scenarios import scenario_names
 
@@ -31,6 +32,7 @@ PARAMS: dict[str, Param] = {
                             'manager is armed (false: from the start), then hold_time_s'),
     'mode_timeout_s': Param(1.0, 'the actuator gate: a /mode older than this (sim time) '
                             'is stale; the mode manager republishes at 20 Hz', 's', 0.01, 10.0),
+    'key_file': signing.KEY_FILE_PARAM,
     'seed': Param(0, 'random seed of the IMU noise', '', 0, 2 ** 31 - 1),
     'imu_frame_id': Param('imu_link', "frame_id of /imu/data (the UM7 driver's)",
                           nonempty=True),
