@@ -68,6 +68,8 @@ def node_command(name: str) -> list[str]:
     args = [exe, '--ros-args', '-r', f'__node:={spec.name}']
     for path in config_files(spec):
         args += ['--params-file', path]
+    if name == 'mode_manager':   # the simulator graph's plain arm service
+        args += ['-p', 'allow_unsigned_arm:=true']
     return args + ['--log-level', 'warn']
 
 

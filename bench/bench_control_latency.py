@@ -9,7 +9,9 @@ the latency of a sample is the time until the wheel command stamped with it come
 Beside it, in the same run and layout, the floor: a bare node whose IMU callback publishes a
 WheelCommand at once (the same publish -> callback -> publish -> callback round trip with no
 work in the middle). Prints p50/p99 [us], dropped samples (no answer) and the ratios to the
-floor. No asserts.
+floor. The path 'signed' is the controller with a robot key (agro_control.signing: /mode and
+every command signed, the mode manager's /mode verified by the controller); its ratio to the
+unsigned controller of the same run is the cost of signing. No asserts.
 
     eval "$(./agro env)" && . install/local_setup.bash
     python bench/bench_control_latency.py [--seconds 3] [--rates 200 500]
@@ -43,19 +45,29 @@ def make_executor(kind: str, context):
 
 
 def make_nodes(path: str, context, names: Optional[list[str]] = None) -> list:
-    """Return the nodes under test: 'floor' (echo) or 'controller' (mode_manager + controller)."""
+    """Return the nodes under test.
+
+    'floor' (echo), 'controller' (mode_manager + controller) or 'signed' (the same with the
+    robot key of ``$AGRO_KEY_FILE``).
+    """
     if path == 'floor':
         return [Echo(context)]
+    from rclpy.parameter import Parameter
+
     from agro_bringup.param_files import robot_overrides
+    from agro_control import signing
     from agro_control.attitude_controller import AttitudeController
     from agro_control.mode_manager import ModeManager
+    key = [Parameter('key_file', value=signing.default_key_path())] if path == 'signed' \
+        else []
     nodes = []
     if names is None or 'mode_manager' in names:
         # armed through the arm service
-        nodes.append(ModeManager(context=context, parameter_overrides=robot_overrides()))
+        nodes.append(ModeManager(context=context, parameter_overrides=robot_overrides() + [
+            Parameter('allow_unsigned_arm', value=True)] + key))
     if names is None or 'attitude_controller' in names:
         nodes.append(AttitudeController(context=context,
-                                        parameter_overrides=robot_overrides()))
+                                        parameter_overrides=robot_overrides() + key))
     from rclpy.logging import LoggingSeverity
     for n in nodes:   # the end of each run is an IMU silence: keep the table readable
         n.get_logger().set_level(LoggingSeverity.ERROR)
@@ -148,6 +160,7 @@ def measure(path: str, layout: str, executor_kind: str, rate_hz: float,
         nodes = make_nodes(path, ctx)
     else:
         names = ['echo'] if path == 'floor' else ['mode_manager', 'attitude_controller']
+        # (children inherit $AGRO_KEY_FILE)
         for name in names:
             children.append(subprocess.Popen(
                 [sys.executable, os.path.abspath(__file__), '--child', path, name,
@@ -232,6 +245,11 @@ def main() -> None:
     if args.child:
         child_main(args.child[0], [args.child[1]], args.executor)
         return
+    import tempfile
+
+    from agro_control import signing
+    tmp = tempfile.mkdtemp(prefix='bench_key_')
+    os.environ[signing.KEY_FILE_ENV] = signing.write_key(os.path.join(tmp, 'robot.key'))
 
     layouts = {'one': 'one process', 'multi': 'own processes'}
     header = (f'{"layout":<14} {"executor":<9} {"rate":>5} {"path":<11} {"p50 us":>8} '
@@ -241,8 +259,8 @@ def main() -> None:
     for layout in args.layouts:
         for executor in args.executors:
             for rate in args.rates:
-                floor = None
-                for path in ('floor', 'controller'):
+                floor = unsigned = None
+                for path in ('floor', 'controller', 'signed'):
                     lat, sent, dropped = measure(path, layouts[layout], executor, rate,
                                                  args.seconds)
                     if lat.size:
@@ -254,6 +272,11 @@ def main() -> None:
                         ratio = ''
                     else:
                         ratio = f'{p50 / floor[0]:>9.2f} {p99 / floor[1]:>9.2f}'
+                    if path == 'controller':
+                        unsigned = (p50, p99)
+                    elif path == 'signed':
+                        ratio += f'  signed/unsigned p50 {p50 / unsigned[0]:.2f} p99 ' \
+                            f'{p99 / unsigned[1]:.2f}'
                     print(f'{layouts[layout]:<14} {executor:<9} {rate:>5.0f} {path:<11} '
                           f'{p50:>8.0f} {p99:>8.0f} {sent:>6} {dropped:>7} {ratio}',
                           flush=True)

@@ -150,7 +150,7 @@ def with_mode_manager(bench, tmp, trial, cause):
     from diagnostic_msgs.msg import DiagnosticStatus
     emu = OdriveEmulator()
     dev = PtyDevice(Path(tmp) / f'ttyODrive{cause}{trial}', handler=emu.on_bytes)
-    procs = [start('mode_manager', tmp)]
+    procs = [start('mode_manager', tmp, 'allow_unsigned_arm:=true')]
     if cause != 'imu':
         procs.append(start('odrive_front', tmp, f'port:={dev.path}'))
     try:

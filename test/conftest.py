@@ -121,7 +121,7 @@ class LaunchFiles:
 
 @pytest.fixture
 def robot_key(tmp_path, monkeypatch) -> str:
-    """A robot key (``agro key init``) in tmp_path, the default key of this test.
+    """Make a robot key (``agro key init``) in tmp_path, the default key of this test.
 
     ``$AGRO_KEY_FILE`` names it, as on a robot whose key is not in ~/.config/agro.
     """

@@ -370,3 +370,40 @@ def test_the_agro_script_routes_envelope(args, code, tmp_path):
     else:
         assert r.stdout == '' and 'Traceback' not in r.stderr, r.stderr
         assert errors == ['agro envelope: --height: 5 is outside [0.2, 4]'], r.stderr
+
+
+def test_key_init_makes_an_owner_only_key_and_keeps_an_existing_one(tmp_path, monkeypatch):
+    import stat
+    monkeypatch.setenv('XDG_CONFIG_HOME', str(tmp_path / 'config'))
+    monkeypatch.delenv('AGRO_KEY_FILE', raising=False)
+    r = agro('key', 'init', cwd=str(tmp_path))
+    path = tmp_path / 'config' / 'agro' / 'robot.key'
+    assert r.returncode == 0 and str(path) in r.stdout, r.stderr
+    assert stat.S_IMODE(path.stat().st_mode) == 0o600 and path.stat().st_size == 32
+    key = path.read_bytes()
+    r = agro('key', 'init', cwd=str(tmp_path))
+    assert r.returncode == 1 and '--force' in r.stderr and len(r.stderr.splitlines()) == 1
+    assert path.read_bytes() == key
+    r = agro('key', 'init', '--force', cwd=str(tmp_path))
+    assert r.returncode == 0 and path.read_bytes() != key
+    other = tmp_path / 'elsewhere.key'
+    assert agro('key', 'init', '--key', str(other), cwd=str(tmp_path)).returncode == 0
+    assert other.stat().st_size == 32
+
+
+def test_robot_graph_and_arm_refuse_without_a_usable_key_in_one_line(tmp_path, monkeypatch):
+    monkeypatch.setenv('AGRO_KEY_FILE', str(tmp_path / 'absent.key'))
+    r = agro('graph', 'robot', cwd=str(tmp_path))
+    assert r.returncode != 0 and len(r.stderr.strip().splitlines()) == 1, r.stderr
+    assert 'agro key init' in r.stderr and 'Traceback' not in r.stderr
+    r = agro('graph', 'odrive_front,mode_manager', cwd=str(tmp_path))
+    assert r.returncode != 0 and 'odrive_front' in r.stderr and 'agro key init' in r.stderr
+    for word in ('arm', 'disarm'):
+        r = agro(word, cwd=str(tmp_path))
+        assert r.returncode == 1 and 'agro key init' in r.stderr, r.stderr
+        assert len(r.stderr.strip().splitlines()) == 1
+    key = tmp_path / 'open.key'
+    key.write_bytes(bytes(32))
+    os.chmod(key, 0o644)
+    r = agro('arm', '--key', str(key), cwd=str(tmp_path))
+    assert r.returncode == 1 and 'chmod 600' in r.stderr, r.stderr

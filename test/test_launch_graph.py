@@ -226,3 +226,32 @@ def test_every_node_starts_from_its_parameter_files_alone(spec, tmp_path):
         node.destroy_node()
     finally:
         rclpy.shutdown(context=context)
+
+
+def test_robot_launch_refuses_to_start_the_actuator_drivers_without_the_key(
+        describe, monkeypatch, tmp_path, robot_key):
+    """Issue 21: nothing signed the robot's commands; now nothing starts without the key."""
+    import stat
+    ld = describe('robot.launch.py')
+    keyed = {e.kwargs['name']: [p for p in e.kwargs['parameters'] if isinstance(p, dict)][0]
+             for e in node_actions(ld)}
+    for name in ('mode_manager', 'attitude_controller', 'odrive_front', 'odrive_rear',
+                 'servo_driver', 'rc_bridge'):
+        assert keyed[name]['key_file'] == robot_key, name
+    assert 'allow_unsigned_arm' not in keyed['mode_manager'], 'the robot arms signed only'
+    sim = {e.kwargs['name']: [p for p in e.kwargs['parameters'] if isinstance(p, dict)][0]
+           for e in node_actions(describe('sim.launch.py'))}
+    assert sim['mode_manager']['allow_unsigned_arm'] is True
+    assert all('key_file' not in p for p in sim.values()), 'the simulator needs no key'
+    for problem in ('missing', 'readable'):
+        if problem == 'missing':
+            monkeypatch.setenv('AGRO_KEY_FILE', str(tmp_path / 'absent.key'))
+        else:
+            monkeypatch.setenv('AGRO_KEY_FILE', robot_key)
+            os.chmod(robot_key, stat.S_IRUSR | stat.S_IWUSR | stat.S_IRGRP)
+        with pytest.raises(RuntimeError) as err:
+            describe('robot.launch.py')
+        text = str(err.value)
+        assert '\n' not in text and 'actuator drivers' in text, text
+        assert ('agro key init' if problem == 'missing' else 'chmod 600') in text, text
+    describe('sim.launch.py')

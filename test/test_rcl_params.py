@@ -200,3 +200,59 @@ def test_absurd_robot_values_stop_the_node_in_one_line(spawn, node, rule, words)
     assert proc.wait(60.0) == 2, proc.output()
     err = proc.stderr().strip().splitlines()
     assert len(err) == 1 and words in err[0] and err[0].startswith('error: '), err
+
+
+def _set_parameters(probe, node_fqn: str, params: list, alive, timeout_s: float = 90.0):
+    """Call ``node_fqn``/set_parameters from the probe (one request); return the results."""
+    import time
+
+    from rcl_interfaces.srv import SetParameters
+    from rclpy.parameter import Parameter
+    client = probe.node.create_client(SetParameters, f'{node_fqn}/set_parameters')
+    try:
+        deadline = time.monotonic() + timeout_s
+        while not client.service_is_ready():
+            assert alive(), f'{node_fqn} exited before serving'
+            assert time.monotonic() < deadline, f'{node_fqn}: no parameter service'
+            probe.executor.spin_once(timeout_sec=0.1)
+        future = client.call_async(SetParameters.Request(parameters=[
+            Parameter(k, value=v).to_parameter_msg() for k, v in params]))
+        while not future.done():
+            assert time.monotonic() < deadline, f'{node_fqn}: no answer'
+            probe.executor.spin_once(timeout_sec=0.1)
+        return future.result().results
+    finally:
+        probe.node.destroy_client(client)
+
+
+def test_robot_nodes_refuse_every_parameter_change_at_runtime(describe, param_probe, spawn,
+                                                              tmp_path):
+    """Issue 21: use_sim_time was writable on every node.
+
+    Set true on the robot's mode manager (no /clock there) it stopped /mode and the IMU
+    watchdog without a FAULT. Every node of robot.launch.py, started with the launch file's
+    exact arguments, refuses it (and any other parameter) with a reason, and keeps the value.
+    """
+    ld = describe(LAUNCH_FILES['robot'])
+    declared = describe.arguments(ld)
+    procs = []
+    for action in describe.nodes(ld):
+        cmd, fqn, _ = launch_ros_command(action, declared, {}, str(tmp_path), 'fqn')
+        name = action.kwargs['name']
+        if PORT in P_RULES[name]:    # the drivers against an absent port (as above)
+            cmd += ['-p', f'{PORT[0]}:={PORT[1]}']
+        procs.append((spawn(cmd, name), fqn))
+    for proc, fqn in procs:
+        alive = lambda p=proc: p.proc.poll() is None   # noqa: E731
+        own = 'mode_rate_hz' if fqn.endswith('mode_manager') else None
+        changes = [('use_sim_time', True)] + ([(own, 5.0)] if own else [])
+        for param, value in changes:
+            results = _set_parameters(param_probe, fqn, [(param, value)], alive)
+            assert len(results) == 1 and not results[0].successful, (fqn, param)
+            assert results[0].reason, (fqn, param, 'a refusal names its reason')
+        got = param_probe.get(fqn, ['use_sim_time'], alive=alive)
+        assert got['use_sim_time'] is False, (fqn, proc.output())
+        assert 'read-only' in results[0].reason, results[0].reason
+    mm = next(p for p, fqn in procs if fqn.endswith('mode_manager'))
+    assert param_probe.get('/mode_manager', ['mode_rate_hz'],
+                           alive=lambda: mm.proc.poll() is None)['mode_rate_hz'] == 20.0

@@ -1,4 +1,4 @@
-"""The ``agro`` command line: ``throw``, ``report``, ``recover``, ``graph`` and ``envelope``.
+"""The ``agro`` command line: throw, report, recover, graph, envelope, key, arm, disarm.
 
 Every failure a user can cause (bad arguments, an unreadable bag, a scenario that does not
 exist) ends in one line on stderr and a non-zero exit, never a traceback.
@@ -427,6 +427,10 @@ def graph_parser() -> argparse.ArgumentParser:
                    help="default: 'events' when the sim is in the graph, else 'single'")
     p.add_argument('--namespace', default='', metavar='NS',
                    help='namespace of every node (as --ros-args -r __ns:=/NS), e.g. agro2')
+    p.add_argument('--key', metavar='FILE', default=None,
+                   help='the robot key: given to every node that signs or verifies; '
+                   'required for the actuator drivers (default $AGRO_KEY_FILE, else '
+                   '~/.config/agro/robot.key, made by agro key init)')
     p.add_argument('--ros-args', dest='ros_args', nargs=argparse.REMAINDER, default=[],
                    help='-r __ns:=/NS is understood (the namespace); nothing else')
     return p
@@ -463,8 +467,13 @@ def cmd_graph(argv: Sequence[str]) -> int:
         raise CliError(f'agro graph: {exc}') from None
     with OrderlyShutdown() as shutdown:   # Ctrl-C/SIGTERM: one orderly stop, no traceback
         try:
+            key_file = None
+            if args.key is not None or args.graph == 'robot':
+                from agro_bringup.graph import require_key
+                key_file = require_key(args.key, what=f'the {args.graph} graph')
             runner = GraphRunner(names, use_sim_time='sim' in names, overrides=overrides,
-                                 executor=args.executor, namespace=namespace)
+                                 executor=args.executor, namespace=namespace,
+                                 key_file=key_file)
         except (ValueError, ParamError) as exc:
             raise CliError(f'agro graph: {str(exc).splitlines()[0]}') from None
         where = f" in /{namespace.strip('/')}" if namespace.strip('/') else ''
@@ -486,20 +495,89 @@ def cmd_envelope(argv: Sequence[str]) -> int:
     return envelope.main(argv)
 
 
+# ----------------------------------------------------------------------------- key, arm
+def key_parser() -> argparse.ArgumentParser:
+    from agro_control import signing
+    p = _Parser(prog='agro key', description=(
+        "Make the robot's secret key: 32 random bytes in a file only its owner can read "
+        '(mode 0600), outside the repository. Every node of the robot graph that signs or '
+        'verifies reads it (parameter key_file); agro arm and agro disarm sign with it. '
+        'Copy it (scp, mode kept) to the computer you arm from.'))
+    p.add_argument('action', choices=('init',), help='init: make a new key')
+    p.add_argument('--key', metavar='FILE', default=None,
+                   help=f'where (default ${signing.KEY_FILE_ENV}, else '
+                   '~/.config/agro/robot.key)')
+    p.add_argument('--force', action='store_true',
+                   help='replace an existing key (the robot must then be restarted with it)')
+    return p
+
+
+def cmd_key(argv: Sequence[str]) -> int:
+    args = key_parser().parse_args(list(argv))
+    from agro_control import signing
+    try:
+        path = signing.write_key(args.key or signing.default_key_path(), force=args.force)
+    except signing.KeyFileError as exc:
+        raise CliError(f'agro key init: {exc}') from None
+    except OSError as exc:
+        raise CliError(f'agro key init: {exc.filename or ""}: {exc.strerror}') from None
+    print(f'agro key init: wrote a new robot key to {path} (mode 0600)')
+    return 0
+
+
+def arm_parser(word: str) -> argparse.ArgumentParser:
+    p = _Parser(prog=f'agro {word}', description=(
+        f'{word.capitalize()} the robot with a request signed with the robot key (the robot '
+        'graph does not arm on the plain arm service). Waits for a mode signed with the '
+        'key, then calls arm_signed. Uses your ROS_DOMAIN_ID.'))
+    p.add_argument('--key', metavar='FILE', default=None,
+                   help='the robot key (default $AGRO_KEY_FILE, else ~/.config/agro/robot.key)')
+    p.add_argument('--namespace', default='', metavar='NS', help="the robot's namespace")
+    p.add_argument('--timeout', type=_finite, default=10.0, metavar='S',
+                   help='wall time to wait for the robot [s] (default 10)')
+    return p
+
+
+def _cmd_arm(argv: Sequence[str], arm: bool) -> int:
+    word = 'arm' if arm else 'disarm'
+    args = arm_parser(word).parse_args(list(argv))
+    if not args.timeout > 0.0:
+        raise CliError(f'agro {word}: --timeout must be > 0 (see --help)')
+    from agro_bringup.arm_client import ArmError, request_arm
+    from agro_control import signing
+    try:
+        key = signing.load_key(args.key or signing.default_key_path())
+        answer = request_arm(key, arm, namespace=args.namespace, timeout_s=args.timeout)
+    except (signing.KeyFileError, ArmError) as exc:
+        raise CliError(f'agro {word}: {exc}') from None
+    print(f'agro {word}: {answer}')
+    return 0
+
+
+def cmd_arm(argv: Sequence[str]) -> int:
+    return _cmd_arm(argv, True)
+
+
+def cmd_disarm(argv: Sequence[str]) -> int:
+    return _cmd_arm(argv, False)
+
+
 COMMANDS = {'throw': cmd_throw, 'report': cmd_report, 'recover': cmd_recover,
-            'graph': cmd_graph, 'envelope': cmd_envelope}
+            'graph': cmd_graph, 'envelope': cmd_envelope, 'key': cmd_key, 'arm': cmd_arm,
+            'disarm': cmd_disarm}
 
 
 def main(argv: Optional[Sequence[str]] = None) -> int:
     """``agro <command> [args]``; returns the exit code."""
     argv = list(sys.argv[1:] if argv is None else argv)
     if not argv or argv[0] in ('-h', '--help'):
-        print('usage: agro {throw,report,recover,graph,envelope} [args] (agro <command> --help)')
+        print('usage: agro {throw,report,recover,graph,envelope,key,arm,disarm} [args] '
+              '(agro <command> --help)')
         return 0 if argv else EXIT_USAGE
     command, rest = argv[0], argv[1:]
     if command not in COMMANDS:
         print(f"agro: unknown command '{command}' (throw, report, recover, graph, "
-              "envelope)",
+              "envelope, key, arm, disarm)",
               file=sys.stderr)
         return EXIT_USAGE
     try:

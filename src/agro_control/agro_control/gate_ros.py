@@ -47,23 +47,23 @@ def steering_seal(msg: Any) -> Seal:
 
 def sign_mode(signer: signing.Signer, msg: Mode) -> None:
     """Fill ``counter`` and ``mac`` of a ``/mode`` (every other field set)."""
-    msg.counter = signer.counter(signing.MODE)
-    msg.mac = mac_field(signer.mac(signing.mode_bytes(msg.session, msg.counter, _stamp(msg), msg.state,
-                                            msg.armed, msg.reason)))
+    msg.counter = c = signer.counter(signing.MODE)
+    msg.mac = mac_field(signer.mac(signing.mode_bytes(msg.session, c, _stamp(msg), msg.state,
+                                                      msg.armed, msg.reason)))
 
 
 def sign_wheels(signer: signing.Signer, msg: Any) -> None:
     """Fill ``counter`` and ``mac`` of a WheelCommand (every other field set)."""
-    msg.counter = signer.counter(signing.WHEELS)
-    msg.mac = mac_field(signer.mac(signing.wheel_bytes(msg.session, msg.counter, _stamp(msg), msg.mode,
-                                             msg.setpoint.tolist())))
+    msg.counter = c = signer.counter(signing.WHEELS)
+    msg.mac = mac_field(signer.mac(signing.wheel_bytes(msg.session, c, _stamp(msg), msg.mode,
+                                                       msg.setpoint.tolist())))
 
 
 def sign_steering(signer: signing.Signer, msg: Any) -> None:
     """Fill ``counter`` and ``mac`` of a SteeringCommand (every other field set)."""
-    msg.counter = signer.counter(signing.STEERING)
-    msg.mac = mac_field(signer.mac(signing.steering_bytes(msg.session, msg.counter, _stamp(msg),
-                                                msg.angle.tolist())))
+    msg.counter = c = signer.counter(signing.STEERING)
+    msg.mac = mac_field(signer.mac(signing.steering_bytes(msg.session, c, _stamp(msg),
+                                                          msg.angle.tolist())))
 
 
 SEALS: dict[str, tuple[bytes, Callable[[Any], Seal]]] = {

@@ -158,7 +158,10 @@ def _head(tag: bytes, session: int, counter: int) -> bytes:
 
 def mode_bytes(session: int, counter: int, stamp: tuple[int, int], state: int, armed: bool,
                reason: str) -> bytes:
-    """Return what the MAC of a ``/mode`` covers: session, counter, stamp, state, armed, reason."""
+    """Return what the MAC of a ``/mode`` covers.
+
+    Session, counter, stamp, state, armed and reason.
+    """
     text = reason.encode('utf-8')
     return _head(MODE, session, counter) + _MODE.pack(int(stamp[0]), int(stamp[1]),
                                                       int(state), bool(armed)) + \
@@ -167,14 +170,17 @@ def mode_bytes(session: int, counter: int, stamp: tuple[int, int], state: int, a
 
 def wheel_bytes(session: int, counter: int, stamp: tuple[int, int], mode: int,
                 setpoint: Sequence[float]) -> bytes:
-    """Return what the MAC of a ``wheels/command`` covers: session, counter, stamp, mode, setpoint."""
+    """Return what the MAC of a ``wheels/command`` covers.
+
+    Session, counter, stamp, mode and setpoint.
+    """
     return _head(WHEELS, session, counter) + _WHEEL.pack(int(stamp[0]), int(stamp[1]),
                                                          int(mode), *setpoint)
 
 
 def steering_bytes(session: int, counter: int, stamp: tuple[int, int],
                    angle: Sequence[float]) -> bytes:
-    """Return what the MAC of a ``steering/command`` covers: session, counter, stamp, angles."""
+    """Return what the MAC of a ``steering/command`` covers: session, counter, stamp, angle."""
     return _head(STEERING, session, counter) + _STEER.pack(int(stamp[0]), int(stamp[1]),
                                                            *angle)
 
@@ -255,8 +261,12 @@ class Verifier:
         """
         if counter == 0 and mac == ZERO_MAC:
             return UNSIGNED, 'no signature'
+        at = len(stream) + 1
+        if data[:at] != stream + b'\0' or len(data) < at + _HEAD.size or \
+                _HEAD.unpack_from(data, at) != (session, counter):
+            return BAD_MAC, 'session or counter not those the signed bytes hold'
         if len(mac) != MAC_BYTES or not hmac.compare_digest(mac, self._mac(data)):
-            return BAD_MAC, 'MAC does not match (not signed with this robot\'s key)'
+            return BAD_MAC, "MAC does not match (not signed with this robot's key)"
         s = self._streams.setdefault(stream, _Stream())
         last = s.last.get(session)
         if last is not None and counter <= last:

@@ -11,6 +11,7 @@ import pytest
 from rclpy.parameter import Parameter
 
 from agro_control import interfaces as ifc
+from agro_control.gate_ros import mode_seal
 from agro_control.robot_model import STANDARD_GRAVITY_M_S2 as G
 from agro_bringup.param_files import robot_overrides
 
@@ -57,8 +58,9 @@ class Graph:
         ctx = self.ros.context
         timeout = [] if imu_timeout_s is None else [Parameter('imu_timeout_s',
                                                               value=imu_timeout_s)]
+        # the plain arm service, as in the simulator graph
         self.manager = self.ros.add(self.manager_cls(context=ctx, parameter_overrides=[
-            *ROBOT_FILE, *timeout, *manager]))
+            *ROBOT_FILE, *timeout, Parameter('allow_unsigned_arm', value=True), *manager]))
         self.controller = self.ros.add(self.controller_cls(context=ctx, parameter_overrides=[
             *ROBOT_FILE, *controller]))
         # discovery: the nodes see the probe's IMU and each other's set-points
@@ -342,6 +344,67 @@ def test_arming_needs_neutral_sticks(graph):
     graph.ros.spin_for(0.05)
     assert graph.arm(True).success
     assert graph.ros.spin_until(lambda: graph.modes[-1].armed, step=graph.sample)
+
+
+def _signed_arm(graph, arm, session, key, counter=None):
+    """Call arm_signed from the probe with a request signed with ``key``; return the answer."""
+    from agro_msgs.srv import SignedArm
+
+    from agro_control import signing
+    from agro_control.gate_ros import mac_field
+    client = getattr(graph, '_signed_client', None)
+    if client is None:
+        client = graph._signed_client = graph.probe.create_client(SignedArm,
+                                                                  ifc.SIGNED_ARM_SERVICE)
+        assert client.wait_for_service(timeout_sec=2.0)
+    if isinstance(key, SignedArm.Request):
+        request = key
+    else:
+        signer = signing.Signer(key)
+        c, mac = signing.sign_arm(signer, session, arm)
+        request = SignedArm.Request(arm=arm, session=session, counter=c, mac=mac_field(mac))
+    future = client.call_async(request)
+    graph.ros.spin_until(future.done, timeout_s=2.0, step=graph.sample)
+    return request, future.result()
+
+
+def test_robot_arms_only_signed_and_disarms_always(graph, tmp_path):
+    """Issue 21: anyone on the domain could call /arm on the robot, then command it."""
+    from agro_control import signing
+    path = signing.write_key(str(tmp_path / 'robot.key'))
+    key = signing.load_key(path)
+    keyed = [Parameter('key_file', value=path)]
+    graph.start(armed=False, manager=[Parameter('allow_unsigned_arm', value=False), *keyed],
+                controller=keyed)
+    mode = graph.modes[-1]
+    seal = mode_seal(mode)
+    assert signing.Verifier(key).check(signing.MODE, mode.session, seal.counter, seal.data,
+                                       seal.mac) == ('', ''), 'the keyed /mode is signed'
+    refused = graph.arm(True)
+    assert not refused.success and 'agro arm' in refused.message
+    graph.ros.spin_for(0.1)
+    assert not graph.modes[-1].armed
+    # signed with another key, or for another session: refused
+    _, answer = _signed_arm(graph, True, mode.session, bytes(32))
+    assert not answer.success and signing.BAD_MAC in answer.message
+    _, answer = _signed_arm(graph, True, mode.session + 1, key)
+    assert not answer.success and 'session' in answer.message
+    request, answer = _signed_arm(graph, True, mode.session, key)
+    assert answer.success, answer.message
+    assert graph.ros.spin_until(lambda: graph.modes[-1].armed and
+                                graph.controller.machine.armed, step=graph.sample)
+    assert graph.arm(False).success, 'the plain service still disarms'
+    assert graph.ros.spin_until(lambda: not graph.modes[-1].armed, step=graph.sample)
+    # the recorded signed arm request, sent again: a replay
+    _, answer = _signed_arm(graph, True, mode.session, request)
+    assert not answer.success and signing.REPLAYED in answer.message
+    graph.ros.spin_for(0.1)
+    assert not graph.modes[-1].armed
+
+
+def test_plain_arm_when_allowed(graph):
+    graph.start(armed=False)             # allow_unsigned_arm true: the simulator graph's way
+    assert graph.arm(True).success
 
 
 def test_arming_refused_with_a_stale_cmd_vel(graph):

@@ -282,6 +282,34 @@ def test_a_stray_publisher_appearing_while_armed_is_refused_from_its_first_comma
     assert not any('12.000000' in ln for ln in emu.lines[start:])
 
 
+def test_a_second_publisher_with_the_writers_name_closes_the_gate(ros, odrive_factory,
+                                                                   actuator_graph):
+    """Issue 21: a process naming its node ``attitude_controller`` was obeyed.
+
+    The gate knew writers by name only; two publishers of that name are two writers.
+    """
+    graph = actuator_graph
+    graph.armed = True
+    emu, dev = odrive_factory()
+    node = make_driver(ros, dev.path)
+    own_cmd = torque(graph, ros, [3.0, 3.0, 3.0, 3.0])
+    assert publish_until(ros, graph.wheels_pub, own_cmd, lambda: 'c 0 3.000000' in emu.lines)
+    spoof = graph.node('attitude_controller').create_publisher(WheelCommand,
+                                                               WHEEL_COMMAND_TOPIC, COMMAND_QOS)
+    rogue_cmd = torque(graph, ros, [5.0, 5.0, 5.0, 5.0])      # with the live session
+    assert publish_until(ros, spoof, rogue_cmd,
+                         lambda: node.gate.refusals.counts['foreign publisher'] > 0)
+    start = len(emu.lines)
+    for _ in range(20):
+        spoof.publish(rogue_cmd)
+        graph.wheels_pub.publish(own_cmd)
+        ros.spin_for(0.02)
+    assert not any('5.000000' in ln or '3.000000' in ln for ln in emu.lines[start:])
+    assert node.gate.sub.gate.reported == (
+        '2 publishers named /attitude_controller on /wheels/command',)
+    assert 'publishers named /attitude_controller' in node.gate.sub.why_disabled()
+
+
 def test_wrong_session_ignored_right_session_obeyed(ros, odrive_factory, actuator_graph):
     graph = actuator_graph
     graph.armed = True
