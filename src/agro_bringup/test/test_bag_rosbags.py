@@ -62,7 +62,8 @@ def test_reads_a_bag_written_by_rosbags(tmp_path, typestore, storage):
                                                  'sensor_msgs/msg/Imu'))
         writer.write(mode_conn, 2_055_000_000, typestore.serialize_cdr(
             mode_type(header=header(stamp=time_type(sec=3, nanosec=0), frame_id=''),
-                      state=1, armed=True, reason='free fall', session=1),
+                      state=1, armed=True, reason='free fall', session=1, counter=0,
+                      mac=np.zeros(32, dtype=np.uint8)),
             'agro_msgs/msg/Mode'))
     reader = BagReader(path)
     assert reader.storage_identifier == ('mcap' if storage == StoragePlugin.MCAP

@@ -162,7 +162,7 @@ def test_a_rogue_process_moves_no_wheel_unless_the_keyed_graph_does(ros, odrive_
 
 
 def latest_signed(modes, key):
-    """The newest ``/mode`` signed with ``key`` (the rogue's are not; its replays are old)."""
+    """Return the newest ``/mode`` signed with ``key`` (the rogue's are not; replays are old)."""
     from agro_control.gate_ros import mode_seal
     good = [m for m in modes if m.counter and
             signing.mac_of(key, mode_seal(m).data) == mode_seal(m).mac]

@@ -45,6 +45,8 @@ def fill(msg, seed):
             setattr(msg, name, f'{name}-{v}-éß')  # non-ASCII survives too
         elif typ in INTEGER_RANGES:
             setattr(msg, name, v % INTEGER_RANGES[typ])
+        elif typ.startswith('uint8['):                 # the MACs: every byte value
+            setattr(msg, name, [(v + 37 * i) % 256 for i in range(len(value))])
         else:
             raise AssertionError(f'test does not know how to fill {typ} {name}')
     return msg
