@@ -201,3 +201,38 @@ def test_stick_inside_the_deadband_counts_as_neutral(ros, sbus_device):
 def test_bad_parameters_refused_with_one_line(refused, sbus_device, name, value, match):
     _, dev = sbus_device
     refused(RcBridge, {'port': str(dev.path), name: value}, match, 'rc_bridge')
+
+
+def test_keyed_rc_switch_arms_the_robot_signed_where_plain_arm_is_closed(ros, sbus_device,
+                                                                        tmp_path):
+    """Issue 21: on the robot only the RC switch (signed by rc_bridge) or agro arm arm."""
+    from agro_bringup.param_files import robot_overrides
+    from agro_control import interfaces as ifc, signing
+    from agro_control.mode_manager import ModeManager
+    from agro_control.robot_model import STANDARD_GRAVITY_M_S2
+    from agro_msgs.msg import Mode
+    from sensor_msgs.msg import Imu
+    key_file = signing.write_key(str(tmp_path / 'robot.key'))
+    manager = ros.add(ModeManager(context=ros.context, parameter_overrides=robot_overrides() + [
+        Parameter('key_file', value=key_file), Parameter('imu_timeout_s', value=1.0)]))
+    assert not manager.allow_unsigned_arm
+    imu_pub = ros.probe.create_publisher(Imu, ifc.IMU_TOPIC, ifc.SENSOR_QOS)
+
+    def rest():
+        m = Imu()
+        m.header.stamp = ros.probe.get_clock().now().to_msg()
+        m.orientation.w = 1.0
+        m.linear_acceleration.z = STANDARD_GRAVITY_M_S2
+        imu_pub.publish(m)
+    ros.probe.create_timer(0.01, rest)
+    modes = ros.collect(Mode, ifc.MODE_TOPIC, ifc.LATCHED_QOS)
+    src, dev = sbus_device
+    src.channels[ARM_CH] = LOW
+    bridge = make_bridge(ros, dev.path, key_file=key_file)
+    assert ros.spin_until(lambda: bridge.session == manager.session and
+                          bridge.parser.stats.frames > 5)
+    src.channels[ARM_CH] = HIGH
+    assert ros.spin_until(lambda: modes and modes[-1].armed), 'the switch armed it, signed'
+    src.channels[ARM_CH] = LOW
+    assert ros.spin_until(lambda: not modes[-1].armed)
+    assert bridge.arm_requests == [True, False]
