@@ -25,12 +25,14 @@ from typing import Any, Optional
 from agro_common import servo_model
 from agro_common.diagnostic_names import hardware_id
 from agro_common.interfaces import (COMMAND_QOS, SENSOR_QOS,
-                                    STEERING_COMMAND_TOPIC, STEERING_STATE_TOPIC)
+                                     STEERING_COMMAND_TOPIC, STEERING_STATE_TOPIC)
 from agro_common.node_main import run_node
 from agro_common.param_spec import Param, ParamError
 from agro_common.robot_model import WHEEL_NAMES
+from agro_common import signing
 from agro_common.ros_params import (declare_params, declare_robot_params,
-                                    named_param_errors, refuse_undeclared)
+                                     load_key_param, named_param_errors,
+                                     refuse_undeclared)
 from agro_msgs.msg import SteeringCommand
 import numpy as np
 from rclpy.node import Node
@@ -74,6 +76,7 @@ PARAMS: dict[str, Param] = {
     'mode_timeout_s': Param(0.25, 'a /mode older than this (driver clock) closes the arming '
                             'gate: the servos hold', 's', low=0.05, high=5.0),
     'diagnostics_period_s': Param(1.0, 'diagnostics period', 's', low=0.01, high=60.0),
+    'key_file': signing.KEY_FILE_PARAM,
 }
 """Every parameter of ``servo_driver`` (the servo model's limits are
 ``robot.steering_rate_limit_rad_s``, ``robot.steering_accel_limit_rad_s2``,
@@ -107,6 +110,7 @@ class ServoDriver(ros_common.SerialDriverNode, Node):
         p = declare_params(self, PARAMS)
         robot = declare_robot_params(self)
         refuse_undeclared(self)
+        key = load_key_param(self, p['key_file'])
         with named_param_errors(self):
             self.calibration = servo_calibrations(p)
         self.channels = list(p['channels'])
@@ -125,6 +129,7 @@ class ServoDriver(ros_common.SerialDriverNode, Node):
                                 mode_timeout_s=p['mode_timeout_s'],
                                 hardware_id=hardware_id('maestro', p['port']),
                                 diagnostics_period_s=p['diagnostics_period_s'],
+                                key=key,
                                 on_close=lambda why: None)     # the servos hold
         self.create_subscription(SteeringCommand, STEERING_COMMAND_TOPIC, self._on_command,
                                  COMMAND_QOS)
@@ -140,7 +145,7 @@ class ServoDriver(ros_common.SerialDriverNode, Node):
             c[command_check.UNINITIALISED]
 
     def _on_command(self, msg: SteeringCommand) -> None:
-        if not self.gate.admit(msg.session):
+        if not self.gate.admit(msg.session, msg):
             return                                   # hold the last targets
         angles, kind, why = command_check.check_values(msg.angle, WHEEL_NAMES)
         if angles is None:
