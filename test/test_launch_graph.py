@@ -38,6 +38,7 @@ def entry_of(node) -> dict[str, Any]:
     assert len(sim_time) == 1, kw['parameters']
     return {'package': kw['package'], 'executable': kw['executable'], 'name': kw['name'],
             'config': [os.path.basename(p) for p in files], 'use_sim_time': sim_time[0],
+            'remappings': [tuple(r) for r in kw.get('remappings') or []],
             'env': dict(kw.get('additional_env') or {})}
 
 

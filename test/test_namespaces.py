@@ -1,15 +1,22 @@
 """Two robots on one domain.
 
-Sim graphs under two namespaces do not hear each other (only ``/clock``,
-``/diagnostics`` and ROS's own topics are global, by convention).
+Sim graphs under two namespaces do not hear each other (only ``/diagnostics`` and ROS's own
+topics are global, by convention); each robot has its own clock (``/agro_a/clock``), so two
+simulated robots dropped at once both land controlled.
 """
 from __future__ import annotations
 
+import math
+import threading
 import time
 
+from agro_bringup.closed_loop import success
+from agro_bringup.envelope import SUCCESS_ANGLE_DEG
 from agro_bringup.graph import GraphRunner
+from agro_control import interfaces as io
+from agro_msgs.msg import Mode, Touchdown
 
-GLOBAL = {'/clock', '/diagnostics', '/rosout', '/parameter_events'}
+GLOBAL = {'/diagnostics', '/rosout', '/parameter_events'}
 UNKNOWN = '_NODE_NAMESPACE_UNKNOWN_'
 
 
@@ -40,6 +47,9 @@ def test_two_namespaced_sim_graphs_do_not_hear_each_other():
                 a.spin_once(0.05)
                 b.spin_once(0.05)
             assert discovered(), sorted(dict(probe.get_topic_names_and_types()))
+            # no graph publishes or listens to a global clock: each robot has its own
+            assert '/clock' not in dict(probe.get_topic_names_and_types())
+            assert '/agro_a/clock' in dict(probe.get_topic_names_and_types())
             checked = 0
             for topic, _ in probe.get_topic_names_and_types():
                 if topic in GLOBAL:
@@ -54,3 +64,98 @@ def test_two_namespaced_sim_graphs_do_not_hear_each_other():
             b.close()
     finally:
         a.close()
+
+
+class _Robot:
+    """One simulated robot (sim, mode manager, attitude controller) under a namespace.
+
+    Spun in its own thread (two robots are two processes on a real domain); between spins
+    it samples the sim time of its mode manager and attitude controller.
+    """
+
+    def __init__(self, namespace: str) -> None:
+        self.ns = namespace
+        self.runner = GraphRunner(['sim', 'mode_manager', 'attitude_controller'],
+                                  use_sim_time=True, namespace=namespace, overrides={
+                                      'sim': {'scenario': 'drop'},
+                                      'mode_manager': {'armed_on_start': True}})
+        probe = self.runner.create_node(f'probe{namespace.replace("/", "_")}')
+        self.modes: list[Mode] = []
+        self.touchdown: list[Touchdown] = []
+        probe.create_subscription(Mode, io.absolute(io.MODE_TOPIC, namespace),
+                                  self.modes.append, io.LATCHED_QOS)
+        probe.create_subscription(Touchdown, io.absolute(io.SIM_TOUCHDOWN_TOPIC, namespace),
+                                  self.touchdown.append, io.EVENT_QOS)
+        self.times_ns: dict[str, list[int]] = {'mode_manager': [], 'attitude_controller': []}
+        self.stop = threading.Event()
+        self.thread = threading.Thread(target=self._spin, name=namespace, daemon=True)
+
+    def now_s(self) -> float:
+        return self.runner.nodes['mode_manager'].get_clock().now().nanoseconds * 1e-9
+
+    def _sample(self) -> None:
+        for name, seen in self.times_ns.items():
+            t = self.runner.nodes[name].get_clock().now().nanoseconds
+            if not seen or seen[-1] != t:
+                seen.append(t)
+
+    def _spin(self) -> None:
+        self.runner.spin_until(lambda: self.stop.is_set() or bool(self.touchdown),
+                               timeout_s=float('inf'), tick=self._sample)
+
+    def backward_jumps_s(self) -> dict[str, list[float]]:
+        return {name: [(b - a) * 1e-9 for a, b in zip(seen, seen[1:]) if b < a]
+                for name, seen in self.times_ns.items()}
+
+
+def test_two_simulated_robots_keep_their_own_time_and_both_land_controlled():
+    """Two sims, one domain: each robot's nodes run on its own sim's clock, never the other's.
+
+    Robot b starts 0.3 s of sim time after robot a (so their clocks differ by more than the
+    mode manager's 0.2 s IMU timeout); both are armed at start and dropped (the paper's
+    drop: 0.5 s on the fixture, 0.85 m). Sharing one /clock, each node saw both sims' times
+    (time jumping back and forth by 0.3 s) and a robot went to FAULT and fell uncontrolled.
+    """
+    a = _Robot('/agro_a')
+    try:
+        b = _Robot('/agro_b')
+        try:
+            a.thread.start()
+            # wall-time deadlines are generous (a drop takes a few s of wall time here; the
+            # machine is shared): they only bound a hang, nothing is timed
+            deadline = time.monotonic() + 120.0
+            while a.now_s() < 0.3 and not a.touchdown and time.monotonic() < deadline:
+                time.sleep(0.01)   # robot a's own progress, polled
+            assert 0.3 <= a.now_s() and not a.touchdown, 'robot a did not start'
+            b.thread.start()
+            for robot in (a, b):
+                robot.thread.join(timeout=max(0.0, deadline + 180.0 - time.monotonic()))
+            a.stop.set()
+            b.stop.set()
+            for robot in (a, b):
+                robot.thread.join(timeout=30.0)
+            for robot in (a, b):
+                assert robot.touchdown, f'{robot.ns}: no touchdown within the deadline'
+                assert robot.backward_jumps_s() == {'mode_manager': [],
+                                                    'attitude_controller': []}, robot.ns
+                states = [m.state for m in robot.modes]
+                assert Mode.FAULT not in states, \
+                    (robot.ns, [m.reason for m in robot.modes if m.state == Mode.FAULT])
+                assert Mode.FREEFALL in states and all(m.armed for m in robot.modes), \
+                    (robot.ns, states)
+                td = robot.touchdown[0]
+                figs = {'true_touchdown': {'roll_rad': td.roll, 'pitch_rad': td.pitch,
+                                           'contact_spread_s': td.contact_spread}}
+                assert success(figs, max_angle_deg=SUCCESS_ANGLE_DEG), \
+                    (robot.ns, math.degrees(td.roll), math.degrees(td.pitch),
+                     td.contact_spread)
+        finally:
+            b.stop.set()
+            if b.thread.is_alive():
+                b.thread.join(timeout=30.0)
+            b.runner.close()
+    finally:
+        a.stop.set()
+        if a.thread.is_alive():
+            a.thread.join(timeout=30.0)
+        a.runner.close()

@@ -67,6 +67,8 @@ def launch_ros_command(action, declared: dict, given: dict, tmp_dir: str,
     cmd = [exe, '--ros-args', '-r', f"__node:={kw['name']}"]
     if ns:
         cmd += ['-r', f'__ns:=/{ns}']
+    for source, target in kw.get('remappings') or []:
+        cmd += ['-r', f'{source}:={target}']
     passed: dict = {}
     for i, p in enumerate(kw['parameters']):
         if isinstance(p, str):

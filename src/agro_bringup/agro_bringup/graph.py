@@ -91,7 +91,27 @@ class LaunchArgument:
 
 NAMESPACE_ARGUMENT = LaunchArgument(
     'namespace', '', 'namespace of every node and of the relative topic names (two robots '
-    'on one domain: namespace:=agro1, namespace:=agro2); /clock and /diagnostics stay global')
+    'on one domain: namespace:=agro1, namespace:=agro2), the robot\'s clock too (/agro1/clock); '
+    '/diagnostics stays global')
+
+CLOCK_REMAP = ('/clock', 'clock')
+"""One clock per robot: every node of every graph gets ``-r /clock:=clock``.
+
+The replacement is relative, so rcl expands it in the node's namespace: at the root it is
+``/clock`` (nothing changes for one robot, ``ros2 bag``, Foxglove), under ``__ns:=/agro2``
+it is ``/agro2/clock``. The sim publishes its clock there and the nodes on sim time (rclpy's
+time source subscribes to ``/clock``) listen there, so two simulated robots on one domain
+never hear each other's time."""
+
+REMAPPINGS: tuple[tuple[str, str], ...] = (CLOCK_REMAP,)
+"""The name remappings of every node (``-r from:=to``), as the launch files, ``agro graph``
+and the in-process runner give them."""
+
+
+def clock_topic(namespace: str = '') -> str:
+    """Return the absolute clock topic of the robot in ``namespace`` (``/agro2/clock``)."""
+    ns = namespace.strip('/')
+    return f'/{ns}/clock' if ns else '/clock'
 
 LAUNCH_ARGUMENTS: dict[str, tuple[LaunchArgument, ...]] = {
     'sim': (
@@ -130,10 +150,15 @@ def node_class(spec: NodeSpec) -> type:
 
 def ros_arguments(spec: NodeSpec, namespace: str = '', directory: Optional[str] = None
                   ) -> list[str]:
-    """Return the ``--ros-args`` a launch file gives the node: name, namespace, parameter files."""
+    """Return the ``--ros-args`` a launch file gives the node.
+
+    Its name, namespace, :data:`REMAPPINGS` (its robot's clock) and parameter files.
+    """
     args = ['--ros-args', '-r', f'__node:={spec.name}']
     if namespace.strip('/'):
         args += ['-r', f"__ns:=/{namespace.strip('/')}"]
+    for source, target in REMAPPINGS:
+        args += ['-r', f'{source}:={target}']
     for path in config_files(spec, directory):
         args += ['--params-file', path]
     return args
@@ -269,9 +294,14 @@ class GraphRunner:
         return node
 
     def create_node(self, name: str, *, use_sim_time: bool = False) -> Node:
-        """Return a plain helper node on the runner's context and executor."""
+        """Return a plain helper node on the runner's context and executor.
+
+        At the root namespace; on sim time it keeps the time of this runner's robot
+        (:func:`clock_topic` of the runner's namespace).
+        """
         node = rclpy.create_node(name, context=self.context, parameter_overrides=[
-            Parameter('use_sim_time', value=use_sim_time)])
+            Parameter('use_sim_time', value=use_sim_time)],
+            cli_args=['--ros-args', '-r', f'/clock:={clock_topic(self.namespace)}'])
         return self.add(node, name)
 
     def spin_once(self, timeout_sec: float = 0.01) -> None:
@@ -374,15 +404,15 @@ sets it too."""
 def launch_entries(graph: str, *, use_sim_time: Optional[bool] = None) -> list[dict[str, Any]]:
     """Return what a launch file starts for a graph.
 
-    Package, executable, name, parameter files and use_sim_time of each node, in order
-    (used by launch/*.launch.py and the tests).
+    Package, executable, name, parameter files, use_sim_time and remappings of each node,
+    in order (used by launch/*.launch.py and the tests).
     """
     if graph not in GRAPHS:
         raise ValueError(f"unknown graph '{graph}' (known: {', '.join(GRAPHS)})")
     sim_time = graph in SIM_TIME_GRAPHS if use_sim_time is None else use_sim_time
     return [{'package': s.package, 'executable': s.executable, 'name': s.name,
              'config': list(s.config), 'use_sim_time': sim_time and s.name != 'sim',
-             'env': dict(NODE_ENV)}
+             'remappings': list(REMAPPINGS), 'env': dict(NODE_ENV)}
             for s in GRAPHS[graph]]
 
 
@@ -411,21 +441,29 @@ def launch_description(graph: str) -> Any:
         actions.append(LaunchNode(package=entry['package'], executable=entry['executable'],
                                   name=entry['name'],
                                   namespace=LaunchConfiguration(NAMESPACE_ARGUMENT.name),
-                                  parameters=params, output='screen',
-                                  additional_env=entry['env']))
+                                  parameters=params, remappings=entry['remappings'],
+                                  output='screen', additional_env=entry['env']))
     return LaunchDescription(actions)
 
 
 def runner_entries(runner: GraphRunner) -> list[dict[str, Any]]:
-    """Return the same description read back from a running in-process graph."""
+    """Return the same description read back from a running in-process graph.
+
+    A remapping is listed when the node resolves its source name to the target expanded in
+    the node's namespace (what rcl made of it).
+    """
     out = []
     for name, node in runner.nodes.items():
         if name not in ALL_NODES:
             continue
         spec = ALL_NODES[name]
+        remaps = [(src, dst) for src, dst in REMAPPINGS
+                  if node.resolve_topic_name(src) == node.resolve_topic_name(dst,
+                                                                             only_expand=True)]
         out.append({'package': spec.package, 'executable': spec.executable,
                     'name': node.get_name(), 'config': list(spec.config),
                     'use_sim_time': bool(node.get_parameter('use_sim_time').value),
+                    'remappings': remaps,
                     'env': {k: os.environ.get(k, '') for k in NODE_ENV}})
     return out
 

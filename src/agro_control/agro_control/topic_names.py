@@ -4,7 +4,10 @@ Name, type and QoS kind (no ROS imports, so the plain core modules and the bag t
 too; the rclpy QoS profiles are derived from the kinds in :mod:`agro_control.interfaces`).
 
 Names are relative (``imu/data``), so ``--ros-args -r __ns:=/agro2`` puts a second robot on
-the same domain; ``/clock`` and ``/diagnostics`` stay global by ROS convention. Bags record
+the same domain; ``/diagnostics`` stays global by ROS convention. ``/clock`` is named
+absolute (rclpy's time source subscribes to it), and every node of the AGRO graphs gets
+``-r /clock:=clock`` (``agro_bringup.graph.REMAPPINGS``), so each robot has its own clock,
+``/agro2/clock`` under ``/agro2``. Bags record
 absolute names: :func:`absolute` gives the name a topic has under a namespace.
 """
 from __future__ import annotations
@@ -62,7 +65,7 @@ SIM_ODOM_TOPIC = 'sim/odom'                  # ground truth
 SIM_TOUCHDOWN_TOPIC = 'sim/touchdown'        # ground truth
 SIM_MARKERS_TOPIC = 'sim/markers'            # ground truth drawn (frame odom)
 ATTITUDE_MARKERS_TOPIC = 'attitude/markers'  # what the controller believes (frame odom)
-CLOCK_TOPIC = '/clock'                       # global by convention
+CLOCK_TOPIC = '/clock'                       # remapped per robot: graph.REMAPPINGS
 
 TOPICS: dict[str, Topic] = {t.name: t for t in (
     Topic(IMU_TOPIC, 'sensor_msgs/msg/Imu', SENSOR, 'um7_driver or sim'),
