@@ -1,9 +1,11 @@
 """Teleop on the ground: /cmd_vel to four steering angles and wheel speeds (no ROS imports).
 
-Four-wheel independent steering (kinematics.inverse_kinematics): per wheel
-``v_i = (vx - wz y_i, vy + wz x_i)``, angle ``atan2``, speed ``|v_i| / wheel radius``, the
-shorter way round (turn by less than 90 deg and reverse the wheel) inside the steering range.
-On top of that:
+Four-wheel independent steering (kinematics.inverse_kinematics): per steering axis
+``v_i = (vx - wz y_i, vy + wz x_i)``, angle ``atan2``, the shorter way round (turn by less
+than 90 deg and reverse the wheel) inside the steering range; wheel speed that of the wheel
+centre, ``steering_offset_m`` out along the axle, along the rolling direction
+``d_i``: ``(v_i . d_i - side_i c wz) / wheel radius`` (turning in place the wheels roll
+``c wz`` faster than their steering axes move). On top of that:
 
 - speed limit: if any wheel would exceed ``min(max_speed_m_s, no-load speed x radius)``,
   all wheel speeds are scaled by the same factor (the path is kept, only slower);
@@ -14,7 +16,8 @@ On top of that:
 - a stop (zero twist) keeps the steering where it is;
 - bad input: a /cmd_vel with a NaN or infinite component is ignored; a finite one is scaled
   down (one factor, the path kept) until its ground speed is within ``max_speed_m_s`` and
-  its yaw rate within that speed over the farthest module, before any other arithmetic; a
+  its yaw rate within that speed over the farthest wheel centre (steering axis plus
+  offset), before any other arithmetic; a
   command whose result is not finite stops the wheels.
 
 :class:`StickCheck` decides whether the sticks allow arming (neutral, as RC flight stacks
@@ -68,7 +71,8 @@ class GroundDrive:
         self.max_wheel_speed_rad_s = min(config.max_speed_m_s / params.wheel_radius_m,
                                          params.motor_no_load_speed_rad_s)
         self.steering_rad = np.zeros(4) if steering_rad is None else as_array(steering_rad)
-        reach_m = max(math.hypot(x, y) for x, y, *_ in params.steering_positions_m)
+        reach_m = max(math.hypot(x, y) for x, y, *_ in params.steering_positions_m) \
+            + params.steering_offset_m   # the farthest wheel centre turning in place
         self.max_linear_m_s = float(config.max_speed_m_s)
         self.max_yaw_rate_rad_s = self.max_linear_m_s / reach_m
         self._twist: Optional[tuple[float, float, float]] = None

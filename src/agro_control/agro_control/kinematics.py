@@ -171,36 +171,47 @@ def inverse_kinematics(params: RobotParams, vx_m_s: float, vy_m_s: float, wz_rad
     Steering angles [rad] and wheel spin speeds [rad/s] for a base twist (vx, vy [m/s],
     wz [rad/s]).
 
-    For each wheel the rolling direction atan2(vy_i, vx_i) and the reverse direction (pi
-    away, wheel spinning backwards) give the same motion; the one taken is inside the
-    steering range [steering_min_rad, steering_max_rad] and, of those, the one nearer the
-    current angle (so a wheel never turns by more than 90 deg when the other way round is
-    in range). A wheel with no ground speed keeps its current angle.
+    For each wheel the rolling direction atan2(vy_i, vx_i) of its steering axis and the
+    reverse direction (pi away, wheel spinning backwards) give the same motion; the one
+    taken is inside the steering range [steering_min_rad, steering_max_rad] and, of those,
+    the one nearer the current angle (so a wheel never turns by more than 90 deg when the
+    other way round is in range). A wheel whose steering axis has no ground speed keeps its
+    current angle.
+
+    The wheel rolls at its centre, ``c = steering_offset_m`` out along the axle
+    ``n_i`` from the steering axis (docs/MODEL.md): that point moves at
+    ``v_i + wz z x (s_i c n_i)``, whose component across the wheel is that of the steering
+    axis (so the angle is the axis's), and whose component along the rolling direction
+    ``d_i`` is ``v_i . d_i - s_i c wz`` (``z x n_i = -d_i``; ``s_i`` = :attr:`axle_side`).
+    That is the wheel's ground speed: turning in place, the wheels roll c wz faster than
+    their steering axes move.
     """
     current = as_array(current_steering_rad)
     vel = wheel_ground_velocities(params, vx_m_s, vy_m_s, wz_rad_s)
+    offset_speed = -params.axle_side * params.steering_offset_m * wz_rad_s   # (4,) [m/s]
     angles = np.empty(4)
     speeds = np.empty(4)
     lo, hi = params.steering_min_rad, params.steering_max_rad
     for i in range(4):
         vxi, vyi = float(vel[i, 0]), float(vel[i, 1])
-        speed = math.hypot(vxi, vyi) / params.wheel_radius_m
-        if speed == 0.0:
-            angles[i], speeds[i] = current[i], 0.0
-            continue
-        ahead = math.atan2(vyi, vxi)
-        # same motion: ahead + k pi, with the wheel reversed for odd k (on a tie the first
-        # listed wins: spinning forward)
-        candidates = [(ahead + k * math.pi, -1.0 if k % 2 else 1.0) for k in (0, -1, 1, -2, 2)]
-        inside = [c for c in candidates if lo <= c[0] <= hi]
-        if inside:
-            angle, sign = min(inside, key=lambda c: abs(c[0] - current[i]))
+        if vxi == 0.0 and vyi == 0.0:
+            angles[i] = current[i]
         else:
-            # range narrower than pi and no representation in it: steer to the nearer end
-            # stop; the wheel rolls at the component of the motion along that direction
-            angle, sign = min(candidates, key=lambda c: min(abs(c[0] - lo), abs(c[0] - hi)))
-            end = lo if abs(angle - lo) < abs(angle - hi) else hi
-            speed *= math.cos(angle - end)
-            angle = end
-        angles[i], speeds[i] = angle, sign * speed
+            ahead = math.atan2(vyi, vxi)
+            # same motion: ahead + k pi, with the wheel reversed for odd k (on a tie the
+            # first listed wins: spinning forward)
+            candidates = [(ahead + k * math.pi, -1.0 if k % 2 else 1.0)
+                          for k in (0, -1, 1, -2, 2)]
+            inside = [c for c in candidates if lo <= c[0] <= hi]
+            if inside:
+                angles[i] = min(inside, key=lambda c: abs(c[0] - current[i]))[0]
+            else:
+                # range narrower than pi and no representation in it: steer to the nearer
+                # end stop; the wheel rolls at the component of the motion along it
+                angle = min(candidates,
+                            key=lambda c: min(abs(c[0] - lo), abs(c[0] - hi)))[0]
+                angles[i] = lo if abs(angle - lo) < abs(angle - hi) else hi
+        # rolling speed of the wheel centre along its rolling direction d(angle)
+        along = vxi * math.cos(angles[i]) + vyi * math.sin(angles[i]) + offset_speed[i]
+        speeds[i] = along / params.wheel_radius_m
     return angles, speeds

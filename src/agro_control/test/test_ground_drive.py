@@ -168,3 +168,33 @@ def test_commander_unarmed_or_fault_is_zero_torque_holding_the_steering(drive):
     cmd = c.command(S.FAULT, True, 0.2)
     assert cmd.wheel_mode == WheelMode.TORQUE and not cmd.wheel_setpoint.any()
     assert cmd.hold_steering
+
+
+@pytest.mark.parametrize('twist', [(0.0, 0.0, 1.0), (0.0, 0.0, -1.0), (0.6, 0.0, 1.0),
+                                   (0.3, -0.4, -0.7)])
+def test_wheel_speeds_roll_the_wheel_centres_at_the_commanded_twist(drive, params, twist):
+    """Issue 21, finding 7: the wheels roll at their centres, c out along the axle.
+
+    Turning in place at 1 rad/s the ground drive commanded the steering axes' speed (0.671
+    turns/s for the robot.yaml geometry): 17 % too slow. Each wheel's commanded rolling
+    velocity must be the rigid-body velocity of its wheel centre (docs/MODEL.md: steering
+    point + side c n_i), with nothing across the wheel.
+    """
+    from agro_control.kinematics import axle_directions
+    vx, vy, wz = twist
+    assert drive.clamp(vx, vy, wz) == pytest.approx(twist)   # within the limits as given
+    drive.set_cmd_vel(0.0, vx, vy, wz)
+    c = drive.command(0.0, measured_steering_rad=None)
+    assert not c.stale
+    axle = axle_directions(c.steering_rad)[:, :2]
+    centres = params.steering_positions_m[:, :2] + \
+        (params.axle_side * params.steering_offset_m)[:, None] * axle
+    rigid = np.column_stack([vx - wz * centres[:, 1], vy + wz * centres[:, 0]])
+    rolling = np.column_stack([np.cos(c.steering_rad), np.sin(c.steering_rad)]) * \
+        (c.wheel_speed_rad_s * params.wheel_radius_m)[:, None]
+    np.testing.assert_allclose(rolling, rigid, atol=1e-12)
+    if (vx, vy) == (0.0, 0.0):   # in place: every wheel at (reach + c) |wz| / r
+        reach = math.hypot(params.wheelbase_m / 2, params.track_m / 2)
+        np.testing.assert_allclose(np.abs(c.wheel_speed_rad_s),
+                                   (reach + params.steering_offset_m) * abs(wz)
+                                   / params.wheel_radius_m)

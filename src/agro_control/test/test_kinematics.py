@@ -110,15 +110,20 @@ def test_ik_sideways_tie_spins_forward(params):
 def test_ik_turn_in_place_hand_computed(params):
     a2, b2 = params.wheelbase_m / 2, params.track_m / 2
     angles, speeds = k.inverse_kinematics(params, 0.0, 0.0, 1.0, [0.0] * 4)
-    # FR at (a/2, -b/2): v = (b/2, a/2); FL at (a/2, b/2): v = (-b/2, a/2) -> reversed
+    # FR at (a/2, -b/2): v = (b/2, a/2); FL at (a/2, b/2): v = (-b/2, a/2) -> reversed;
+    # the wheel centres are c further out along the (radial) axles
     phi = math.atan2(a2, b2)
-    s = math.hypot(a2, b2) / params.wheel_radius_m
+    s = (math.hypot(a2, b2) + params.steering_offset_m) / params.wheel_radius_m
     np.testing.assert_allclose(angles, [phi, -phi, phi, -phi])
     np.testing.assert_allclose(speeds, [s, -s, -s, s])
-    # the motion is right: each wheel's rolling velocity equals the rigid-body velocity
+    # the motion is right: each wheel's rolling velocity equals the rigid-body velocity of
+    # its centre
     roll_dir = np.column_stack([np.cos(angles), np.sin(angles)])
-    np.testing.assert_allclose(roll_dir * (speeds * params.wheel_radius_m)[:, None],
-                               k.wheel_ground_velocities(params, 0.0, 0.0, 1.0), atol=1e-12)
+    centres = params.steering_positions_m[:, :2] + (params.axle_side * params.steering_offset_m
+                                                    )[:, None] * k.axle_directions(angles)[:, :2]
+    rigid = np.column_stack([-centres[:, 1], centres[:, 0]])   # wz = 1 about z
+    np.testing.assert_allclose(roll_dir * (speeds * params.wheel_radius_m)[:, None], rigid,
+                               atol=1e-12)
 
 
 def test_ik_zero_speed_keeps_the_current_angle(params):
