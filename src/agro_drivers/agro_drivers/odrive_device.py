@@ -2,6 +2,17 @@
 
 Start-up sequence, setpoints, watchdog feeding, feedback polling, error words, a board that
 stops answering, and the safe state. The odrive_driver node is a thin layer over it.
+
+The board's watchdog (firmware 0.5.6 ``Axis::watchdog_check``) latches axis error 0x800
+and puts the axis IDLE when it is not fed for ``watchdog_timeout_s``. The worker feeds it a
+quarter timeout after the last feed, also between and during the queries of a burst (the
+eight error reads, a feedback poll), so no feed gap exceeds about a quarter timeout plus
+one read slice. If it expires anyway (the process stalled: a loaded machine, SIGSTOP)
+while the driver is disarmed (:attr:`OdriveDevice.armed` False, set by the node from its
+arming gate), the watchdog-only error is cleared (``sc``) and the axes are put back in
+closed loop at the next error check, without a restart; any other error bit, or an expiry
+while armed, is a fault (zero torque, IDLE) until the errors are gone, and a watchdog-only
+fault is cleared the same way once disarmed.
 """
 from __future__ import annotations
 
@@ -90,6 +101,10 @@ class OdriveDevice:
         self.polls = 0
         self.sent_setpoints = 0
         self.watchdog_feeds = 0
+        self.watchdog_recoveries = 0
+        """Watchdog-only errors cleared while disarmed (``sc`` and closed loop again)."""
+        self.armed = False
+        """The driver's arming gate is open (set by the node; read by the worker)."""
 
     # --- node thread -----------------------------------------------------------------------
     def submit(self, lines: list[str]) -> None:
@@ -140,15 +155,24 @@ class OdriveDevice:
             self._log.warning(f'no wheel command for {self.config.command_timeout_s:g} s: '
                               'zero torque')
             self._send(''.join(codec.zero_torque_lines()))
-        elif now - self._last_feed > FEED_FRACTION * self.config.watchdog_timeout_s:
-            self._send(''.join(codec.watchdog_feed(a) for a in AXES))
-            self.watchdog_feeds += 1
+        else:
+            self._feed_if_due()
         if now >= self._next_poll:
             self._next_poll = max(self._next_poll + self.config.feedback_period_s, now)
             self._poll_feedback()
         if now >= self._next_error_check:
             self._next_error_check = now + self.config.error_check_period_s
             self.check_errors()
+
+    def _feed_if_due(self) -> None:
+        """Feed both axes' watchdogs when a quarter timeout has passed since the last feed.
+
+        Called between loop turns and before and during every query, so a burst of
+        back-to-back queries (each may wait up to ``reply_timeout_s``) never starves it.
+        """
+        if time.monotonic() - self._last_feed >= FEED_FRACTION * self.config.watchdog_timeout_s:
+            if self._send(''.join(codec.watchdog_feed(a) for a in AXES)):
+                self.watchdog_feeds += 1
 
     def _send(self, text: str, feeds_watchdog: bool = True) -> bool:
         """Write lines.
@@ -176,6 +200,7 @@ class OdriveDevice:
     def query(self, request: str) -> Optional[str]:
         """Send ``request`` and return its one-line reply, or None after the timeout."""
         self._take_unsolicited()
+        self._feed_if_due()
         if not self._send(request, feeds_watchdog=False):
             return None
         deadline = time.monotonic() + self.config.reply_timeout_s
@@ -186,6 +211,7 @@ class OdriveDevice:
             data = self.link.read()
             if not self.link.is_open:
                 return None
+            self._feed_if_due()   # a slow reply must not starve the watchdog
             if data:
                 self._buffered += self._lines.feed(data)
             while self._buffered:
@@ -204,20 +230,34 @@ class OdriveDevice:
         self._log.debug(f'ODrive: {self.last_problem}')
         return None
 
+    @staticmethod
+    def watchdog_only(words: dict[str, int]) -> bool:
+        """Return whether the only error bit set in ``words`` is an axis watchdog expiry."""
+        axis_keys = {codec.axis_path(a, 'error') for a in AXES}
+        return any(words.values()) and all(
+            (v & ~codec.WATCHDOG_TIMER_EXPIRED) == 0 if k in axis_keys else v == 0
+            for k, v in words.items())
+
+    def _clear_watchdog_error(self) -> None:
+        """Feed, then ``sc``: the error is cleared with the timer full (no instant re-latch)."""
+        self._send(''.join(codec.watchdog_feed(a) for a in AXES) + 'sc' + codec.LINE_END)
+
     def initialise(self) -> None:
-        """On every (re)connect.
+        """On every (re)connect, and to leave a fault whose errors are gone.
 
         Clear a watchdog-only error, arm the watchdog, zero torque, request
         closed-loop control.
         """
         words = self.read_errors()
-        if words is not None and any(words.values()):
-            axis_keys = {codec.axis_path(a, 'error') for a in AXES}
-            only_watchdog = all((v & ~codec.WATCHDOG_TIMER_EXPIRED) == 0 if k in axis_keys
-                                else v == 0 for k, v in words.items())
-            if only_watchdog:
-                self._log.info('ODrive: clearing a watchdog-expired error left from before')
-                self._send('sc' + codec.LINE_END, feeds_watchdog=False)
+        if words is not None and self.watchdog_only(words):
+            self._log.info('ODrive: clearing a watchdog-expired error left from before')
+            self._clear_watchdog_error()
+        self._closed_loop()
+        self._log.info(f'ODrive on {self.link.port}: watchdog {self.config.watchdog_timeout_s:g}'
+                       ' s, closed loop requested')
+
+    def _closed_loop(self) -> None:
+        """Arm the watchdog, zero torque and request closed loop on both axes; no fault."""
         text = ''
         for a in AXES:
             text += codec.write_request(codec.axis_path(a, 'config.watchdog_timeout'),
@@ -231,8 +271,6 @@ class OdriveDevice:
         self.fault = False
         self.fault_reason = ''
         self._next_error_check = time.monotonic() + self.config.error_check_period_s
-        self._log.info(f'ODrive on {self.link.port}: watchdog {self.config.watchdog_timeout_s:g}'
-                       ' s, closed loop requested')
 
     def read_errors(self) -> Optional[dict[str, int]]:
         """All error words of both axes (None if the board does not answer)."""
@@ -259,7 +297,17 @@ class OdriveDevice:
             return
         self.error_words = words
         bad = {k: v for k, v in words.items() if v}
-        if bad and not self.fault:
+        if bad and not self.armed and self.watchdog_only(words):
+            # the worker stalled past the watchdog while nothing was commanded: the board
+            # only went IDLE; clear it and be ready for the next arm (no restart needed)
+            self.watchdog_recoveries += 1
+            what = ', '.join(f'{k}=0x{v:X}' for k, v in bad.items())
+            self._log.warning(f'ODrive watchdog expired while disarmed ({what}): the driver '
+                              'stalled past watchdog_timeout_s; cleared (sc), closed loop '
+                              'requested again')
+            self._clear_watchdog_error()
+            self._closed_loop()
+        elif bad and not self.fault:
             self.fault = True
             self.fault_reason = ', '.join(f'{k}=0x{v:X}' for k, v in bad.items())
             self._log.error(f'ODrive error ({self.fault_reason}): zero torque, axes IDLE')

@@ -5,7 +5,9 @@ Subscribes ``/wheels/command`` (its two wheels of the four, by name), publishes
 owns the port: it initialises the board on every (re)connect (watchdog, closed loop),
 sends setpoints as soon as they arrive, feeds the watchdog when commands pause, polls
 ``f <axis>`` at ``feedback_rate_hz`` and reads the error words every
-``error_check_period_s``; any error puts both axes in a safe state (zero torque, IDLE).
+``error_check_period_s``; any error puts both axes in a safe state (zero torque, IDLE),
+except a watchdog expiry while disarmed, which is cleared and closed loop requested again
+(the device tells them apart; the node only tells it whether the arming gate is open).
 
 Commands are obeyed only through the arming gate (:class:`~agro_drivers.command_gate.
 CommandGate`): a fresh ``/mode`` from ``mode_manager`` saying armed and not FAULT, the
@@ -117,7 +119,7 @@ class OdriveDriver(ros_common.SerialDriverNode, Node):
                                 mode_timeout_s=p['mode_timeout_s'],
                                 hardware_id=hardware_id('odrive', p['port']),
                                 diagnostics_period_s=p['diagnostics_period_s'],
-                                on_close=lambda why: self._zero_torque())
+                                on_close=self._gate_closed)
         self.create_subscription(WheelCommand, WHEEL_COMMAND_TOPIC, self._on_command,
                                  COMMAND_QOS)
         self._start_link_diagnostics('odrive', p['diagnostics_period_s'])
@@ -142,10 +144,16 @@ class OdriveDriver(ros_common.SerialDriverNode, Node):
             self._acting = False
             self.device.submit(codec.zero_torque_lines())
 
+    def _gate_closed(self, why: str) -> None:
+        """The arming gate closed: disarmed for the device, zero torque."""
+        self.device.armed = False
+        self._zero_torque()
+
     def _on_command(self, msg: WheelCommand) -> None:
         if not self.gate.admit(msg.session):
             self._zero_torque()
             return
+        self.device.armed = True
         if msg.mode not in (WheelCommand.MODE_TORQUE, WheelCommand.MODE_VELOCITY):
             self.gate.refuse(command_check.BAD_MODE, f'wheel command mode {msg.mode}')
             self._zero_torque()
@@ -197,6 +205,7 @@ class OdriveDriver(ros_common.SerialDriverNode, Node):
             'wheels': ','.join(self.wheels),
             'fault': dev.fault, 'polls': dev.polls, 'setpoints_sent': dev.sent_setpoints,
             'watchdog_feeds': dev.watchdog_feeds, 'reply_timeouts': dev.reply_timeouts,
+            'watchdog_recoveries': dev.watchdog_recoveries,
             'bad_replies': dev.bad_replies, 'device_messages': dev.device_messages,
             'missed_feedback': dev.missed_feedback, 'feedback_lost': dev.feedback_lost,
             'last_problem': dev.last_problem,

@@ -383,11 +383,30 @@ def um7_device(pty_factory):
 
 # --- ODrive 0.5.x ASCII device side ------------------------------------------------------------
 class OdriveEmulator:
-    """An ODrive answering ``f``/``r``, recording every line; ``w`` answers only on error."""
+    """An ODrive answering ``f``/``r``, recording every line; ``w`` answers only on error.
+
+    With ``watchdog=True`` it also keeps each axis's watchdog as firmware 0.5.6 does
+    (``Axis::watchdog_check``): once ``axisN.config.enable_watchdog`` is written true, an
+    axis not fed (``u``, or a ``c``/``v``/``p`` setpoint) for
+    ``axisN.config.watchdog_timeout`` seconds latches axis error 0x800
+    (ERROR_WATCHDOG_TIMER_EXPIRED) and goes IDLE; the error stays until ``sc``, and the axis
+    stays IDLE until closed loop is requested again with no error latched. The timer is
+    judged at every line that arrives (all the driver can observe), in every axis state,
+    and the arrival time of every feed is kept (``feed_times``). ``reply_delay_s`` delays
+    the answers to reads of the paths it names (a slow board), without holding up the
+    reading of the lines that follow.
+    """
 
     ERROR_PATHS = ('error', 'motor.error', 'encoder.error', 'controller.error')
+    IDLE, CLOSED_LOOP = 1, 8
+    WATCHDOG_TIMER_EXPIRED = 0x800   # firmware axis.hpp, Axis::ERROR_WATCHDOG_TIMER_EXPIRED
 
-    def __init__(self) -> None:
+    def __init__(self, watchdog: bool = False) -> None:
+        self.watchdog = watchdog
+        self.state = [self.IDLE, self.IDLE]            # axisN.current_state
+        self.feed_times: list[list[float]] = [[], []]  # monotonic arrival of each feed
+        self.expiries: list[tuple[int, float]] = []    # (axis, time) of each latch
+        self.reply_delay_s: dict[str, float] = {}      # read path -> answer delay [s]
         self.raw = bytearray()
         self.lines: list[str] = []
         self.props: dict[str, str] = {}
@@ -407,11 +426,36 @@ class OdriveEmulator:
             text = line.decode('ascii', errors='replace')
             with self._lock:
                 self.lines.append(text)
+            if self.watchdog:
+                self._firmware_watchdog(text, time.monotonic())
             reply = self.handle(text)
             if reply is not None and self.garble:
                 reply = '\x00\xff#garbage 1.0 nan'
             if reply is not None and self.answer:
-                dev.write(reply.encode('latin-1') + b'\r\n')
+                parts = text.split()
+                delay = self.reply_delay_s.get(parts[1], 0.0) \
+                    if len(parts) > 1 and parts[0] == 'r' else 0.0
+                data = reply.encode('latin-1') + b'\r\n'
+                if delay > 0:
+                    threading.Timer(delay, dev.write, (data,)).start()
+                else:
+                    dev.write(data)
+
+    def _firmware_watchdog(self, text: str, now: float) -> None:
+        """The watchdog of each axis, judged as ``text`` arrives at ``now``."""
+        for a in (0, 1):
+            if self.props.get(f'axis{a}.config.enable_watchdog') not in ('1', 'True', 'true'):
+                continue
+            timeout = float(self.props.get(f'axis{a}.config.watchdog_timeout', '0') or 0)
+            fed = self.feed_times[a][-1] if self.feed_times[a] else None
+            if fed is not None and now - fed > timeout:
+                if not self.errors[f'axis{a}.error'] & self.WATCHDOG_TIMER_EXPIRED:
+                    self.expiries.append((a, now))
+                self.errors[f'axis{a}.error'] |= self.WATCHDOG_TIMER_EXPIRED
+                self.state[a] = self.IDLE
+        parts = text.split()
+        if len(parts) >= 2 and parts[0] in ('u', 'c', 'v', 'p') and parts[1] in ('0', '1'):
+            self.feed_times[int(parts[1])].append(now)
 
     def handle(self, text: str) -> Optional[str]:
         parts = text.split()
@@ -424,9 +468,17 @@ class OdriveEmulator:
         if cmd == 'r':
             if parts[1] in self.errors:
                 return str(self.errors[parts[1]])[:9]
+            if parts[1] in ('axis0.current_state', 'axis1.current_state'):
+                return str(self.state[int(parts[1][4])])
             return self.props.get(parts[1], 'invalid property')
         if cmd == 'w':
             self.props[parts[1]] = parts[2]
+            if parts[1] in ('axis0.requested_state', 'axis1.requested_state'):
+                a = int(parts[1][4])
+                latched = any(v for k, v in self.errors.items() if k.startswith(f'axis{a}.'))
+                # an axis with an error latched does not leave IDLE
+                self.state[a] = self.IDLE if latched or int(parts[2]) != self.CLOSED_LOOP \
+                    else self.CLOSED_LOOP
             return None
         if cmd == 'sc':
             for k in self.errors:
@@ -444,9 +496,9 @@ class OdriveEmulator:
 
 @pytest.fixture
 def odrive_factory(pty_factory):
-    """Make (emulator, PtyDevice) ODrive boards."""
-    def make(name: str = 'ttyODrive'):
-        emu = OdriveEmulator()
+    """Make (emulator, PtyDevice) ODrive boards (``watchdog=True``: the firmware's)."""
+    def make(name: str = 'ttyODrive', watchdog: bool = False):
+        emu = OdriveEmulator(watchdog=watchdog)
         dev = pty_factory(name, handler=emu.on_bytes)
         return emu, dev
     return make
