@@ -159,3 +159,52 @@ def test_two_simulated_robots_keep_their_own_time_and_both_land_controlled():
         if a.thread.is_alive():
             a.thread.join(timeout=30.0)
         a.runner.close()
+
+
+def test_agro_graph_and_launched_node_processes_listen_to_their_robots_clock(spawn):
+    """The one graph table's remapping reaches processes: ``agro graph`` and node executables.
+
+    ``agro graph sim --namespace agro_p`` (the CLI, through GraphRunner) and a mode manager
+    process started with the graph table's ``--ros-args`` under ``agro_q`` (what the
+    launch files pass) publish and listen to ``/agro_p/clock`` and ``/agro_q/clock``;
+    nothing of theirs is on ``/clock``.
+    """
+    import os
+
+    import rclpy
+    from ament_index_python.packages import get_package_prefix
+    from rclpy.context import Context
+
+    from agro_bringup import graph
+
+    repo = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    spawn([os.path.join(repo, 'agro'), 'graph', 'sim', '--namespace', 'agro_p'], 'agro_graph')
+    spec = graph.ALL_NODES['mode_manager']
+    exe = os.path.join(get_package_prefix(spec.package), 'lib', spec.package, spec.executable)
+    spawn([exe] + graph.ros_arguments(spec, 'agro_q') + ['-p', 'use_sim_time:=true'],
+          'mode_manager')
+    context = Context()
+    rclpy.init(context=context)
+    try:
+        probe = rclpy.create_node('clock_probe', context=context)
+
+        def ends(topic, kind):
+            infos = (probe.get_publishers_info_by_topic(topic) if kind == 'pub'
+                     else probe.get_subscriptions_info_by_topic(topic))
+            return sorted(f'{e.node_namespace}/{e.node_name}' for e in infos)
+
+        want = {('/agro_p/clock', 'pub'): ['/agro_p/sim'],
+                ('/agro_p/clock', 'sub'): ['/agro_p/attitude_controller',
+                                           '/agro_p/mode_manager'],
+                ('/agro_q/clock', 'sub'): ['/agro_q/mode_manager']}
+        # discovery of two starting processes on the shared machine: a deadline, not a wait
+        deadline = time.monotonic() + 120.0
+        while any(ends(t, k) != v for (t, k), v in want.items()) \
+                and time.monotonic() < deadline:
+            time.sleep(0.1)
+        assert {key: ends(*key) for key in want} == want
+        assert [e for e in ends('/clock', 'pub') + ends('/clock', 'sub')
+                if e.startswith(('/agro_p/', '/agro_q/'))] == []
+        probe.destroy_node()
+    finally:
+        context.try_shutdown()
