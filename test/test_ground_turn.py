@@ -59,5 +59,5 @@ def test_turn_in_place_at_the_commanded_rate_on_the_simulated_floor():
     window = (t >= SETTLE_S) & (t <= end_s)
     assert window.sum() > 50, window.sum()
     rate = np.polyfit(t[window], yaw[window], 1)[0]   # least-squares yaw rate [rad/s]
-    print(f"yaw rate {rate:.4f} rad/s for {wz_cmd} rad/s asked")
+    print(f'yaw rate {rate:.4f} rad/s for {wz_cmd} rad/s asked')
     assert abs(rate / wz_cmd - 1.0) <= 0.02, f'yaw rate {rate:.4f} rad/s for {wz_cmd} asked'

@@ -91,7 +91,7 @@ class LaunchArgument:
 
 NAMESPACE_ARGUMENT = LaunchArgument(
     'namespace', '', 'namespace of every node and of the relative topic names (two robots '
-    'on one domain: namespace:=agro1, namespace:=agro2), the robot\'s clock too (/agro1/clock); '
+    "on one domain: namespace:=agro1, namespace:=agro2), the robot's clock too (/agro1/clock); "
     '/diagnostics stays global')
 
 CLOCK_REMAP = ('/clock', 'clock')

@@ -145,7 +145,7 @@ class OdriveDriver(ros_common.SerialDriverNode, Node):
             self.device.submit(codec.zero_torque_lines())
 
     def _gate_closed(self, why: str) -> None:
-        """The arming gate closed: disarmed for the device, zero torque."""
+        """Tell the device it is disarmed and write zero torque (the arming gate closed)."""
         self.device.armed = False
         self._zero_torque()
 

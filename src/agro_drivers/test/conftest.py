@@ -442,7 +442,7 @@ class OdriveEmulator:
                     dev.write(data)
 
     def _firmware_watchdog(self, text: str, now: float) -> None:
-        """The watchdog of each axis, judged as ``text`` arrives at ``now``."""
+        """Judge each axis's watchdog as ``text`` arrives at ``now``; record its feeds."""
         for a in (0, 1):
             if self.props.get(f'axis{a}.config.enable_watchdog') not in ('1', 'True', 'true'):
                 continue
