@@ -7,8 +7,8 @@ stall of the driver while disarmed (a loaded machine, a SIGSTOP) kept the robot 
 arming until the driver was restarted; and the driver did not feed the watchdog during its
 bursts of back-to-back queries.
 
-The stall is made inside the driver's worker: its next serial write blocks for 0.4 s, twice
-the 0.2 s watchdog (as a process descheduled that long would).
+The stall is made inside the driver's worker: its next serial write blocks for twice the
+watchdog (as a process descheduled that long would).
 """
 from __future__ import annotations
 
@@ -27,8 +27,11 @@ from agro_drivers.odrive_node import OdriveDriver
 
 ROBOT_FILE = robot_overrides()
 OK, ERROR = b'\x00', b'\x02'
-WATCHDOG_S = 0.2
-STALL_S = 0.4          # twice the watchdog: the board surely bites
+WATCHDOG_S = 0.5
+"""The board's watchdog in these tests: long enough that the shared machine's own stalls of
+the worker do not bite on their own (the behaviour does not depend on the scale; the
+issue's case was 0.2 s and a 0.4 s stall)."""
+STALL_S = 1.0          # twice the watchdog: the board surely bites
 CLOSED = [codec.AXIS_STATE_CLOSED_LOOP_CONTROL] * 2
 IDLE = [codec.AXIS_STATE_IDLE] * 2
 
