@@ -203,3 +203,59 @@ def test_the_watchdog_is_fed_during_bursts_of_slow_queries(ros, odrive_factory):
         gaps = [b - a for a, b in zip(times, times[1:])]
         assert max(gaps) <= 0.5 * watchdog_s, (axis, max(gaps))
     assert emu.expiries == [] and not node.device.fault
+
+
+def test_a_sigstopped_driver_process_recovers_while_disarmed_and_then_drives(
+        ros, odrive_factory, actuator_graph, tmp_path):
+    """As the issue reproduced it: ``odrive_front`` as its own process, paused by SIGSTOP.
+
+    Started with the ``--ros-args`` of the graph table (robot.yaml, drivers.yaml, what the
+    robot launch passes) plus the emulated board's port; paused for twice the watchdog
+    while disarmed, the board latches 0x800 and goes IDLE; resumed, the driver clears it
+    and requests closed loop again, and the next arm drives the wheels.
+    """
+    import os
+    import signal
+    import subprocess
+
+    from agro_bringup import graph
+    from ament_index_python.packages import get_package_prefix
+
+    graph_ = actuator_graph                     # disarmed
+    emu, dev = odrive_factory(watchdog=True)
+    spec = graph.ALL_NODES['odrive_front']
+    exe = os.path.join(get_package_prefix(spec.package), 'lib', spec.package, spec.executable)
+    log = open(tmp_path / 'odrive_front.log', 'w+b')
+    proc = subprocess.Popen([exe] + graph.ros_arguments(spec) + [
+        '-p', f'port:={dev.path}', '-p', f'watchdog_timeout_s:={WATCHDOG_S}',
+        '-p', 'error_check_period_s:=0.1'], stdin=subprocess.DEVNULL,
+        stdout=log, stderr=subprocess.STDOUT, start_new_session=True)
+    try:
+        # start-up of a process on the shared machine: deadlines, not waits
+        assert ros.spin_until(lambda: emu.state == CLOSED and bool(emu.feed_times[1]), 60.0)
+        n = len(emu.lines)
+        os.killpg(proc.pid, signal.SIGSTOP)
+        try:
+            time.sleep(STALL_S)                 # the pause itself (twice the watchdog)
+        finally:
+            os.killpg(proc.pid, signal.SIGCONT)
+        assert ros.spin_until(lambda: bool(emu.expiries) and 'sc' in lines_since(emu, n)
+                              and emu.state == CLOSED and not any(emu.errors.values()),
+                              20.0), (emu.state, emu.errors)
+        graph_.armed = True
+        n = len(emu.lines)
+        assert publish_until(ros, graph_.wheels_pub, torque(graph_, ros, 2.0),
+                             lambda: 'c 0 2.000000' in lines_since(emu, n), 30.0)
+        assert emu.state == CLOSED
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGINT)
+            try:
+                proc.wait(20.0)
+            except subprocess.TimeoutExpired:
+                os.killpg(proc.pid, signal.SIGKILL)
+                proc.wait()
+        log.seek(0)
+        out = log.read().decode(errors='replace')
+        log.close()
+        assert 'Traceback' not in out, out
