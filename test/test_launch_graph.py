@@ -40,7 +40,9 @@ def entry_of(node) -> dict[str, Any]:
              if k != 'use_sim_time' and type(v).__name__ != 'LaunchConfiguration'}
     return {'package': kw['package'], 'executable': kw['executable'], 'name': kw['name'],
             'config': [os.path.basename(p) for p in files], 'use_sim_time': sim_time[0],
-            'parameters': fixed, 'env': dict(kw.get('additional_env') or {})}
+            'parameters': fixed,
+            'remappings': [tuple(r) for r in kw.get('remappings') or []],
+            'env': dict(kw.get('additional_env') or {})}
 
 
 LAUNCH_FILES = {'sim': 'sim.launch.py', 'robot': 'robot.launch.py'}
