@@ -139,7 +139,7 @@ def record_drives(drives: Sequence[Drive], setting,
             reading = imu.read()
             f_all[k, idx] = np.linalg.norm(reading.linear_acceleration, axis=1)
             w_all[k, idx] = np.linalg.norm(reading.angular_velocity, axis=1)
-            air_all[k, idx] = ~sim._touching(sim.state, sim.kin).any(axis=1)
+            air_all[k, idx] = ~sim._touching(sim.dyn, sim.state, sim.kin).any(axis=1)
             if (k + 1) % JOINT_EVERY == 0:
                 for i, c in enumerate(cmds):
                     c.measured_steering_rad = sim.state.delta[i].copy()

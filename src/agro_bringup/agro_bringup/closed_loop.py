@@ -33,7 +33,7 @@ from agro_control.mode_machine import ModeConfig, ModeState
 from agro_control.wheel_mode import WheelMode
 from agro_control.robot_model import RobotParams
 from agro_sim.dynamics import ContactParams
-from agro_sim.imu_model import ImuModel, ImuNoise
+from agro_sim.imu_model import BatchImuModel, ImuModel, ImuNoise
 from agro_sim.scenarios import Scenario
 from agro_sim.simulation import Simulation
 
@@ -66,6 +66,28 @@ class LoopConfig:
     after_touchdown_s: float = 1.5
     max_sim_time_s: float = 10.0
     plant: Optional[RobotParams] = None
+
+
+@dataclasses.dataclass(frozen=True)
+class Draw:
+    """How one robot of a batch differs from the :class:`LoopConfig` (a Monte Carlo draw).
+
+    :param plant: the simulated robot (None: the config's); the controller keeps the
+        config's ``robot`` (the robot differs from what it believes).
+    :param mode: mode_manager values replaced for this robot (its detection delay).
+    :param sim: ``imu.*`` values replaced for this robot (biases, latency).
+    :param seed: its IMU noise seed (its noise is what a batch of one with this seed reads).
+    """
+
+    plant: Optional[RobotParams] = None
+    mode: Mapping[str, Any] = dataclasses.field(default_factory=dict)
+    sim: Mapping[str, Any] = dataclasses.field(default_factory=dict)
+    seed: int = 0
+
+    def __post_init__(self) -> None:
+        bad = [k for k in self.sim if not str(k).startswith('imu.')]
+        if bad:
+            raise ValueError(f"a draw replaces only imu.* sim values, not {', '.join(bad)}")
 
 
 def _touchdown_dict(sim: Simulation, i: int) -> Optional[dict[str, Any]]:
@@ -114,8 +136,14 @@ class _Series:
             touchdown=touchdown)
 
 
-def run_batch(cfg: LoopConfig, scenarios: Sequence[Scenario]) -> list[dict[str, Any]]:
+def run_batch(cfg: LoopConfig, scenarios: Sequence[Scenario],
+              draws: Optional[Sequence[Draw]] = None) -> list[dict[str, Any]]:
     """Throw every scenario (one terrain for the batch) and return each one's figures.
+
+    With ``draws`` (one per scenario) every robot has its own plant, IMU errors and noise
+    stream and detection settings, and its figures are those it gets in a batch of one
+    (the kernel keeps a parameter row per robot, the IMU a generator per robot, the mode
+    machines a configuration per robot; a robot that is done is no longer stepped).
 
     The figures are ``agro throw --json``'s keys, plus ``true_touchdown``: the
     simulator's own record.
@@ -128,22 +156,35 @@ def run_batch(cfg: LoopConfig, scenarios: Sequence[Scenario]) -> list[dict[str, 
     """
     robot, p = cfg.robot, cfg.sim
     n = len(scenarios)
+    if draws is not None and len(draws) != n:
+        raise ValueError(f'{len(draws)} draws for {n} scenarios: one each')
+    plant = cfg.plant or robot
     # one thread per batch: sweeps spread chunks over processes (numba's threads on top of
     # them only contend for the same cores)
-    sim = Simulation(cfg.plant or robot, scenarios, ContactParams.from_mapping(p),
-                     p['physics_rate_hz'], parallel=False)
+    sim = Simulation(plant, scenarios, ContactParams.from_mapping(p),
+                     p['physics_rate_hz'], parallel=False,
+                     plants=None if draws is None else [d.plant or plant for d in draws])
     substeps = int(round(p['physics_rate_hz'] / p['imu_rate_hz']))
     period_s = 1.0 / p['imu_rate_hz']
     period_ns = int(round(1e9 / p['imu_rate_hz']))
     joint_every = max(1, int(round(p['imu_rate_hz'] / p['joint_state_rate_hz'])))
     operator_every = max(1, int(round(p['imu_rate_hz'] / OPERATOR_RATE_HZ)))
-    imu = ImuModel(ImuNoise.from_mapping(p), sim.dt_s, seed=cfg.seed)
+    imu: Any
+    if draws is None:
+        imu = ImuModel(ImuNoise.from_mapping(p), sim.dt_s, seed=cfg.seed)
+        machines = BatchModeMachine(ModeConfig.from_mapping(cfg.mode), n, armed=True)
+        ground_cfgs = [GroundDriveConfig.from_mapping(cfg.mode)] * n
+    else:
+        imu = BatchImuModel([ImuNoise.from_mapping({**p, **d.sim}) for d in draws], sim.dt_s,
+                            [d.seed for d in draws])
+        modes = [{**cfg.mode, **d.mode} for d in draws]
+        machines = BatchModeMachine([ModeConfig.from_mapping(m) for m in modes], n, armed=True)
+        ground_cfgs = [GroundDriveConfig.from_mapping(m) for m in modes]
     imu.record(*sim.imu_truth())
-    machines = BatchModeMachine(ModeConfig.from_mapping(cfg.mode), n, armed=True)
-    ground_cfg = GroundDriveConfig.from_mapping(cfg.mode)
     operator = np.array([sc.operator_speed_m_s for sc in scenarios], dtype=float)
     teleop = np.nonzero(operator)[0]
-    commanders = {int(i): ModeCommander(GroundDrive(robot, ground_cfg)) for i in teleop}
+    commanders = {int(i): ModeCommander(GroundDrive(robot, ground_cfgs[int(i)]))
+                  for i in teleop}
     has_teleop = np.zeros(n, dtype=bool)
     has_teleop[teleop] = True
     # GroundDrive.steering_rad of the robots without teleop (their commanders' only state)
@@ -189,7 +230,7 @@ def run_batch(cfg: LoopConfig, scenarios: Sequence[Scenario]) -> list[dict[str, 
         rec.imu[row, :, 7:10] = f
         if k % joint_every == 0:
             steering_meas = sim.state.delta.copy()
-            wheel_meas = sim.kin.wheel_speed.copy()
+            wheel_meas = sim.wheel_speed
             rec.joint[row] = True
             rec.wheel[row] = wheel_meas
             measured_seen = True
@@ -272,6 +313,7 @@ def run_batch(cfg: LoopConfig, scenarios: Sequence[Scenario]) -> list[dict[str, 
         landed = np.isfinite(sim.touchdown_time_s)
         done |= landed & (t + 0.5 * period_s >= sim.touchdown_time_s + cfg.after_touchdown_s)
         done |= t >= cfg.max_sim_time_s
+        sim.retire(done)
     out = []
     for i in range(n):
         td = _touchdown_dict(sim, i)

@@ -10,7 +10,8 @@ alone (as the one-robot machine does).
 """
 from __future__ import annotations
 
-from typing import Optional
+import dataclasses
+from typing import Optional, Sequence, Union
 
 import numpy as np
 
@@ -21,15 +22,34 @@ GROUND, FREEFALL, LANDING, FAULT = (int(s) for s in (ModeState.GROUND, ModeState
                                                      ModeState.LANDING, ModeState.FAULT))
 
 
+class _PerRobot:
+    """ModeConfig's fields as (N,) arrays (attribute access, as the ModeConfig)."""
+
+    def __init__(self, fields: dict[str, np.ndarray]) -> None:
+        self.__dict__.update(fields)
+
+
 class BatchModeMachine:
     """N mode machines stepped together.
 
+    :param config: one configuration for all, or one per robot (the Monte Carlo's drawn
+        detection delays): each robot then makes the transitions its own ModeMachine would.
     :attr state: (N,) int, the :class:`ModeState` values.
     :attr armed: (N,) bool.
     """
 
-    def __init__(self, config: ModeConfig, n: int, armed: bool = False) -> None:
-        self.config = config
+    def __init__(self, config: Union[ModeConfig, Sequence[ModeConfig]], n: int,
+                 armed: bool = False) -> None:
+        if isinstance(config, ModeConfig):
+            self.config = config
+        else:
+            configs = list(config)
+            if len(configs) != n:
+                raise ValueError(f'{len(configs)} mode configurations for {n} robots')
+            # each field an (N,) array: the same arithmetic, element by element
+            self.config = _PerRobot({f.name: np.array([getattr(c, f.name) for c in configs],
+                                                      dtype=float)
+                                     for f in dataclasses.fields(ModeConfig)})
         self.state = np.full(n, GROUND, dtype=np.int64)
         self.armed = np.full(n, bool(armed))
         # start of the current run of each debounce condition [s] (NaN: not holding)
@@ -81,10 +101,8 @@ class BatchModeMachine:
         still = (rate < c.freefall_still_rate_rad_s) & \
             (np.abs(f - STANDARD_GRAVITY_M_S2) < c.freefall_still_accel_tolerance_m_s2)
         still_long = self._hold(self._still, still, time_s, ground, c.freefall_still_time_s)
-        if c.freefall_still_time_s > 0.0:
-            self._still_before[ground] = still_long[ground]
-        else:
-            self._still_before[ground] = False
+        keeps = np.broadcast_to(np.asarray(c.freefall_still_time_s) > 0.0, ground.shape)
+        self._still_before[ground] = (still_long & keeps)[ground]
         impact = freefall & (f > c.impact_threshold_m_s2)
         contact = self._hold(self._contact, f > c.contact_threshold_m_s2, time_s,
                              freefall & ~impact, c.contact_debounce_s)

@@ -155,3 +155,93 @@ class ImuModel:
             self.gyro_clipped = True
             w = np.clip(w, -wr, wr)
         return ImuSample(f, w, q)
+
+
+class BatchImuModel:
+    """N IMUs with their own error models, latencies and noise streams.
+
+    Robot ``i`` reads exactly what ``ImuModel(noises[i], physics_dt_s, seeds[i])`` reads for
+    it alone (a batch of one): the same standard normals from its own generator, in the same
+    order, with the same arithmetic. The Monte Carlo runs its draws (each with its biases,
+    latency and noise seed) in one batch through it.
+
+    :param noises: one error model per robot (``enabled`` the same for all).
+    :param seeds: one seed per robot.
+    """
+
+    BLOCK = 256
+    """Readings drawn ahead per robot and refill (9 standard normals a reading)."""
+
+    def __init__(self, noises: 'list[ImuNoise]', physics_dt_s: float,
+                 seeds: 'list[int]') -> None:
+        n = len(noises)
+        if n != len(seeds) or n == 0:
+            raise ValueError('one IMU error model and one seed per robot')
+        if len({nz.enabled for nz in noises}) != 1:
+            raise ValueError('IMU noise is on for every robot of a batch or for none')
+        self.enabled = noises[0].enabled
+        self.delay_steps = np.array([int(round(nz.latency_s / physics_dt_s)) for nz in noises])
+        self._cap = int(self.delay_steps.max()) + 1
+        self._truth = np.zeros((self._cap, n, 10))
+        self._count = 0
+        self._rows = np.arange(n)
+        self._rngs = [np.random.default_rng(s) for s in seeds]
+        self._z = np.zeros((n, 0, 9))
+        self._next = 0
+
+        def col(name: str) -> np.ndarray:
+            return np.array([[getattr(nz, name)] for nz in noises], dtype=float)
+        self._accel_sd, self._gyro_sd = col('accel_stddev_m_s2'), col('gyro_stddev_rad_s')
+        self._orient_sd = col('orientation_stddev_rad')
+        self.accel_bias_m_s2 = np.array([nz.accel_bias_m_s2 for nz in noises], dtype=float)
+        self.gyro_bias_rad_s = np.array([nz.gyro_bias_rad_s for nz in noises], dtype=float)
+        self._accel_range, self._gyro_range = col('accel_range_m_s2'), col('gyro_range_rad_s')
+        self.accel_clipped = np.zeros(n, dtype=bool)
+        self.gyro_clipped = np.zeros(n, dtype=bool)
+
+    def record(self, specific_force_b: np.ndarray, rate_b: np.ndarray, q: np.ndarray) -> None:
+        """Record the truth of one physics step, (N, 3), (N, 3), (N, 4)."""
+        row = self._truth[self._count % self._cap]
+        row[:, 0:3], row[:, 3:6], row[:, 6:10] = specific_force_b, rate_b, q
+        self._count += 1
+
+    def zero_gyros(self) -> None:
+        """Like the UM7's ZERO_GYROS at rest: removes every gyro bias."""
+        self.gyro_bias_rad_s = np.zeros_like(self.gyro_bias_rad_s)
+
+    def _normals(self) -> np.ndarray:
+        if self._next >= self._z.shape[1]:
+            self._z = np.stack([r.standard_normal((self.BLOCK, 9)) for r in self._rngs])
+            self._next = 0
+        z = self._z[:, self._next]
+        self._next += 1
+        return z
+
+    def read(self) -> ImuSample:
+        """Return each robot's reading now (truth from its own latency ago, corrupted)."""
+        if not self._count:
+            raise RuntimeError('no IMU truth recorded yet')
+        back = np.minimum(self.delay_steps, self._count - 1)
+        truth = self._truth[(self._count - 1 - back) % self._cap, self._rows]
+        f, w, q = truth[:, 0:3], truth[:, 3:6], truth[:, 6:10]
+        if self.enabled:
+            z = self._normals()
+            # Generator.normal(0, s) is 0 + s * standard_normal: the same numbers
+            f = f + self.accel_bias_m_s2 + (0.0 + self._accel_sd * z[:, 0:3])
+            w = w + self.gyro_bias_rad_s + (0.0 + self._gyro_sd * z[:, 3:6])
+            half = 0.5 * (0.0 + self._orient_sd * z[:, 6:9])
+            dq = np.concatenate([half, np.ones((len(q), 1))], axis=-1)
+            dq /= np.linalg.norm(dq, axis=-1, keepdims=True)
+            q = quat_multiply(q, dq)
+        else:
+            f, w, q = f.copy(), w.copy(), q.copy()
+        fr, wr = self._accel_range, self._gyro_range
+        over = np.abs(f) > fr
+        if over.any():
+            self.accel_clipped |= over.any(axis=1)
+            f = np.clip(f, -fr, fr)
+        over = np.abs(w) > wr
+        if over.any():
+            self.gyro_clipped |= over.any(axis=1)
+            w = np.clip(w, -wr, wr)
+        return ImuSample(f, w, q)

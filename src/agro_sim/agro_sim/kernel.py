@@ -18,7 +18,8 @@ Packed arrays (column layouts below):
   delta_dot (prescribed by the servo, 8);
 - ``CMD`` (N, 9): wheel mode, wheel setpoints (4), steering targets (4);
 - ``BK`` (N, NBK): bookkeeping and the kinematics of the current state;
-- ``RP``: scalar parameters; ``SP`` (4, 3) steering axes, ``SIDE`` (4,), ``CHP`` (9, 3)
+- ``RP`` (N, NRP): each robot's scalar parameters (a batch may hold robots with different
+  inertias, motor and servo limits: the Monte Carlo's draws); ``SP`` (4, 3) steering axes, ``SIDE`` (4,), ``CHP`` (9, 3)
   chassis sample points, ``BUMPS`` (B, 3).
 """
 from __future__ import annotations
@@ -51,8 +52,8 @@ XC, VC, Q, HW, P, WA, DL, DD = 0, 3, 6, 10, 13, 17, 21, 25
 NY, NINT = 29, 21
 # --- BK columns
 HOLD, AIR, REL, TD, CT, ATT, RATE, FIRST, PEAK, MAXPEN, INC, CHC, VIMU, ACC, OM, WS, ROT, FB, \
-    CLIPA = 0, 1, 2, 3, 4, 8, 10, 13, 14, 15, 16, 20, 21, 24, 27, 30, 34, 43, 46
-NBK = 47
+    CLIPA, RETIRED = 0, 1, 2, 3, 4, 8, 10, 13, 14, 15, 16, 20, 21, 24, 27, 30, 34, 43, 46, 47
+NBK = 48
 # --- RP entries
 (R_MB, R_MW, R_MT, R_JB, R_CM, R_RW, R_JS, R_JD, R_IMU, R_TMAX, R_W0, R_SMIN, R_SMAX, R_SRATE,
  R_SACC, R_K, R_C, R_RAMP, R_MU, R_FD, R_KV, R_SG, R_LH, R_LX, R_HASL, R_REACH, R_TOP, R_PAD,
@@ -564,13 +565,18 @@ def _stage(y0, k, scale, tau, d0, dd0, acc, ys, delta, ddot):
 
 
 @njit(cache=True, fastmath=FASTMATH, error_model=ERRORS)
-def _robot(i, Y, CMD, BK, RP, SP, SIDE, CHP, BUMPS, step0, count, trace, work):
+def _robot(i, Y, CMD, BK, RPS, SP, SIDE, CHP, BUMPS, step0, count, trace, work):
     """Advance robot i by count steps (the per-robot body of :func:`advance`).
 
     ``work`` (NWORK,) is scratch (its contents on entry do not matter); the caller keeps it
-    alive.
+    alive. ``RPS`` holds every robot's parameter row; a robot whose ``BK[i, RETIRED]`` is set
+    is not stepped at all (its state and bookkeeping stay as they are).
     """
+    bk = BK[i]
+    if bk[RETIRED] > 0.5:
+        return
     work = _unowned(work)
+    RP = RPS[i]
     dt = RP[R_DT]
     gacc = RP[R_G]
     g = work[W_G:W_G + NGEO]
@@ -590,7 +596,6 @@ def _robot(i, Y, CMD, BK, RP, SP, SIDE, CHP, BUMPS, step0, count, trace, work):
     acc = work[W_ACC:W_ACC + 10]
     pens = work[W_PENS:W_PENS + 5]
     cmd = CMD[i]
-    bk = BK[i]
     row = Y[i]
     imu = (RP[R_IMU], RP[R_IMU + 1], RP[R_IMU + 2])
     fresh = False        # rot, om, ws, acc, pens hold the rates and forces of row

@@ -114,13 +114,18 @@ class Simulation:
     :param engine: ``numba`` (compiled kernel) or ``numpy`` (the reference); None: the
         environment's ``AGRO_SIM_ENGINE``, else numba.
     :param parallel: spread the robots over numba's threads (None: for N >= 256).
+    :param plants: one robot per scenario when the robots of the batch differ (the Monte
+        Carlo's draws: inertias, motor and servo limits; None: every robot is ``robot``).
+        Each robot's throw is then the one it would make alone in a batch of one (the
+        kernel keeps a parameter row per robot). The numba engine only.
     """
 
     def __init__(self, robot: RobotParams, scenarios: Sequence[Scenario],
                  contact: Optional[ContactParams] = None,
                  physics_rate_hz: float = 1000.0, terrain: Optional[str] = None,
                  pad: Optional[PadParams] = None, engine: Optional[str] = None,
-                 parallel: Optional[bool] = None) -> None:
+                 parallel: Optional[bool] = None,
+                 plants: Optional[Sequence[RobotParams]] = None) -> None:
         if not scenarios:
             raise ValueError('at least one scenario')
         terrains = {terrain_of(sc, terrain, pad) for sc in scenarios}
@@ -137,32 +142,61 @@ class Simulation:
         self.engine = engine
         self.robot = robot
         self.scenarios = list(scenarios)
-        self.dyn = Dynamics(robot, contact, terrains.pop())
+        ground = terrains.pop()
+        self.dyn = Dynamics(robot, contact, ground)
         self.dt_s = 1.0 / physics_rate_hz
         self.step_count = 0
         n = self.n
+        if plants is not None and len(plants) != n:
+            raise ValueError(f'{len(plants)} plants for {n} scenarios: one each')
+        # robots that share a plant share a Dynamics (the numpy arithmetic of the start)
+        self._groups: list[tuple[np.ndarray, Dynamics]] = []
+        if plants is None:
+            self._groups.append((np.arange(n), self.dyn))
+        else:
+            reps: list[RobotParams] = []
+            members: list[list[int]] = []
+            for i, pl in enumerate(plants):
+                for g, rep in enumerate(reps):
+                    if rep is pl or rep == pl:
+                        members[g].append(i)
+                        break
+                else:
+                    reps.append(pl)
+                    members.append([i])
+            for rep, idx in zip(reps, members):
+                dyn = self.dyn if rep == robot else Dynamics(rep, contact, ground)
+                self._groups.append((np.array(idx), dyn))
+        if len(self._groups) > 1 and engine != 'numba':
+            raise ValueError("robots with different plants run on the 'numba' engine only")
         self.parallel = (n >= 256) if parallel is None else bool(parallel)
-        st = self._initial_state()
         self._y = np.zeros((n, K.NY))
         self._cmd = np.zeros((n, 9))
         self._bk = np.zeros((n, K.NBK))
-        self._write_state(st)
-        self._cmd[:, 0] = MODE_TORQUE
-        self._cmd[:, 5:9] = st.delta
-        kin = self.dyn.kinematics(st)
-        self._kin: Optional[Kinematics] = kin
-        self._kin_step = 0
+        rp = np.zeros((n, K.NRP))
         bk = self._bk
         bk[:, K.HOLD] = [0.0 if sc.on_ground else sc.hold_time_s for sc in self.scenarios]
-        touching = self._touching(st, kin)
-        bk[:, K.INC:K.INC + 4] = touching
-        bk[:, K.AIR] = np.where(touching.any(axis=1), np.nan, 0.0)
         bk[:, K.REL] = bk[:, K.TD] = np.nan
         bk[:, K.CT:K.CT + 4] = np.nan
         bk[:, K.FIRST] = -1
-        bk[:, K.VIMU:K.VIMU + 3] = self.dyn.point_velocity_w(st, kin, self.dyn.imu_b)
-        self._store_kin(kin)
-        self._kernel_args = kernel_params(self.dyn, self.dt_s)
+        for idx, dyn in self._groups:
+            st = self._initial_state(dyn, [self.scenarios[i] for i in idx])
+            self._y[idx] = self._packed_state(st)
+            self._cmd[idx, 5:9] = st.delta
+            kin = dyn.kinematics(st)
+            touching = self._touching(dyn, st, kin)
+            bk[idx, K.INC:K.INC + 4] = touching
+            bk[idx, K.AIR] = np.where(touching.any(axis=1), np.nan, 0.0)
+            bk[idx, K.VIMU:K.VIMU + 3] = dyn.point_velocity_w(st, kin, dyn.imu_b)
+            bk[idx, K.OM:K.OM + 3] = kin.omega_b
+            bk[idx, K.WS:K.WS + 4] = kin.wheel_speed
+            bk[idx, K.ROT:K.ROT + 9] = kin.rot.reshape(-1, 9)
+            args = kernel_params(dyn, self.dt_s)
+            rp[idx] = args[0]
+        self._cmd[:, 0] = MODE_TORQUE
+        self._kin: Optional[Kinematics] = None
+        self._kin_step = 0
+        self._kernel_args = (rp,) + kernel_params(self.dyn, self.dt_s)[1:]
         self._no_trace = np.zeros((0, n, 10))
 
     @property
@@ -177,8 +211,24 @@ class Simulation:
 
     # ----------------------------------------------------------------- packed arrays
     def _write_state(self, st: State) -> None:
+        self._y[:] = self._packed_state(st)
+
+    @staticmethod
+    def _packed_state(st: State) -> np.ndarray:
+        y = np.zeros((st.n, K.NY))
         for name, (col, width) in _STATE_SLICES.items():
-            self._y[:, col:col + width] = getattr(st, name)
+            y[:, col:col + width] = getattr(st, name)
+        return y
+
+    @property
+    def mixed(self) -> bool:
+        """True when the robots of the batch have different plants (``plants``)."""
+        return len(self._groups) > 1
+
+    def _one_dyn(self, what: str) -> Dynamics:
+        if self.mixed:
+            raise ValueError(f'{what}: the robots of this batch have different plants')
+        return self.dyn
 
     @property
     def state(self) -> State:
@@ -195,9 +245,40 @@ class Simulation:
     def kin(self) -> Kinematics:
         """Rates, wheel speeds and geometry of the current state."""
         if self._kin is None or self._kin_step != self.step_count:
-            self._kin = self.dyn.kinematics(self.state)
+            st = self.state
+            if not self.mixed:
+                self._kin = self.dyn.kinematics(st)
+            else:
+                parts = [(idx, dyn.kinematics(_subset(st, idx))) for idx, dyn in self._groups]
+                fields = {}
+                for f in dataclasses.fields(Kinematics):
+                    first = getattr(parts[0][1], f.name)
+                    out = np.zeros((self.n,) + first.shape[1:])
+                    for idx, k in parts:
+                        out[idx] = getattr(k, f.name)
+                    fields[f.name] = out
+                self._kin = Kinematics(**fields)
             self._kin_step = self.step_count
         return self._kin
+
+    @property
+    def wheel_speed(self) -> np.ndarray:
+        """(N, 4) wheel speeds of the current state [rad/s] (a copy).
+
+        As the last step computed them (each robot with its own plant), what a wheel's
+        encoder reads; cheaper than :attr:`kin` for a batch of different plants.
+        """
+        return self._bk[:, K.WS:K.WS + 4].copy()
+
+    def retire(self, which: np.ndarray) -> None:
+        """Stop stepping the robots ``which`` (N,) bool: their state and records stay.
+
+        A batch runs until its last robot is done; a robot that is done no longer costs
+        kernel time and its touchdown record (peak g, contact times) no longer changes, so
+        it is the record it would have alone. The numba engine only skips them; the numpy
+        reference still steps them.
+        """
+        self._bk[np.asarray(which, dtype=bool), K.RETIRED] = 1.0
 
     def _col(self, c: int, width: int = 0) -> np.ndarray:
         return self._bk[:, c] if width == 0 else self._bk[:, c:c + width]
@@ -246,10 +327,8 @@ class Simulation:
         return self._cmd[:, 5:9].copy()
 
     # ----------------------------------------------------------------- start
-    def _initial_state(self) -> State:
-        dyn = self.dyn
-        n = self.n
-        sc = self.scenarios
+    def _initial_state(self, dyn: Dynamics, sc: Sequence[Scenario]) -> State:
+        n = len(sc)
         delta = np.array([s.steering_rad for s in sc], dtype=float)
         zeros3 = np.zeros((n, 3))
         q = quat_from_euler(np.array([s.roll_rad for s in sc]), np.array([s.pitch_rad
@@ -267,7 +346,7 @@ class Simulation:
         lowest = (centres + dyn.r_wheel_m * down)[..., 2].min(axis=1)
         base_x = np.array([s.start_x_m for s in sc])
         ground = dyn.terrain.height_m(base_x)
-        sag = self._static_sag_m()
+        sag = self._static_sag_m(dyn)
         height = np.array([-sag if s.on_ground else s.height_m for s in sc])
         st.x_c[:, 0] = base_x
         st.x_c[:, 2] = ground + height - lowest
@@ -282,10 +361,10 @@ class Simulation:
         st.h_w = dyn.angular_momentum_w(st, rate, speed)
         return st
 
-    def _static_sag_m(self) -> float:
+    @staticmethod
+    def _static_sag_m(dyn: Dynamics) -> float:
         """How far a wheel sinks at rest carrying a quarter of the weight [m]."""
-        dyn = self.dyn
-        load = self.robot.total_mass_kg * STANDARD_GRAVITY_M_S2 / 4.0
+        load = dyn.robot.total_mass_kg * STANDARD_GRAVITY_M_S2 / 4.0
         if not dyn.terrain.is_pad:
             return load / dyn.contact.stiffness_n_m
         lo, hi = 0.0, dyn.terrain.pad.thickness_m
@@ -295,8 +374,9 @@ class Simulation:
             lo, hi = (mid, hi) if f < load else (lo, mid)
         return 0.5 * (lo + hi)
 
-    def _touching(self, st: State, kin) -> np.ndarray:
-        _, _, pen, _, _ = self.dyn.contacts(st, kin)
+    @staticmethod
+    def _touching(dyn: Dynamics, st: State, kin) -> np.ndarray:
+        _, _, pen, _, _ = dyn.contacts(st, kin)
         return pen > 0.0
 
     # ----------------------------------------------------------------- commands
@@ -447,11 +527,12 @@ class Simulation:
     def total_angular_momentum_w(self) -> np.ndarray:
         """Angular momentum about the CoM recomputed from the rates (a check on h_w)."""
         kin = self.kin
-        return self.dyn.angular_momentum_w(self.state, kin.omega_b, kin.wheel_speed)
+        return self._one_dyn('total_angular_momentum_w').angular_momentum_w(
+            self.state, kin.omega_b, kin.wheel_speed)
 
     def base_pose(self) -> tuple[np.ndarray, np.ndarray]:
         """Return the base CoM position and velocity in the world (N, 3)."""
-        return self.dyn.base_pose(self.state, self.kin)
+        return self._one_dyn('base_pose').base_pose(self.state, self.kin)
 
     def mechanical_energy_j(self) -> np.ndarray:
         """Return the (N,) kinetic plus gravitational energy [J].
@@ -461,12 +542,16 @@ class Simulation:
         h_b + sum omega_i p_i).
         """
         st, kin = self.state, self.kin
-        m = self.dyn.m_total_kg
+        m = self._one_dyn('mechanical_energy_j').m_total_kg
         h_b = to_base(kin.rot, st.h_w)
         rot_e = 0.5 * (np.einsum('ni,ni->n', kin.omega_b, h_b)
                        + np.einsum('nw,nw->n', kin.wheel_speed, st.p))
         return (0.5 * m * np.einsum('ni,ni->n', st.v_c, st.v_c) + rot_e
                 + m * STANDARD_GRAVITY_M_S2 * st.x_c[:, 2])
+
+
+def _subset(st: State, idx: np.ndarray) -> State:
+    return State(**{f.name: getattr(st, f.name)[idx] for f in dataclasses.fields(State)})
 
 
 def warm_up(robot: RobotParams) -> float:
