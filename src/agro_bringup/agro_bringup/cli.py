@@ -13,48 +13,9 @@ import os
 import sys
 from typing import Any, Optional, Sequence
 
-EXIT_USAGE = 2
-EXIT_FAILED = 1
-
-
-class CliError(Exception):
-    """A one-line error for the user."""
-
-
-class _Parser(argparse.ArgumentParser):
-    def error(self, message: str) -> None:  # one line, exit 2 (argparse's usage code)
-        raise CliError(f'{self.prog}: {message} (see --help)')
-
-
-def _finite(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"'{text}' is not a number") from None
-    if not math.isfinite(value):
-        raise argparse.ArgumentTypeError(f"'{text}' is not a finite number")
-    return value
-
-
-def _non_negative(text: str) -> float:
-    value = _finite(text)
-    if value < 0:
-        raise argparse.ArgumentTypeError(f"'{text}' must not be negative")
-    return value
-
-
-SEED_MAX = 2 ** 32 - 1
-"""Largest IMU noise seed (numpy's legacy seeding range; a ROS int parameter holds it)."""
-
-
-def _seed(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"'{text}' is not an integer") from None
-    if not 0 <= value <= SEED_MAX:
-        raise argparse.ArgumentTypeError(f"'{text}' is not in [0, {SEED_MAX}]")
-    return value
+from agro_bringup.cli_common import (EXIT_FAILED, EXIT_USAGE, SEED_MAX, CliError,  # noqa: F401
+                                     Parser as _Parser, finite as _finite,
+                                     non_negative as _non_negative, seed as _seed)
 
 
 def _make_output_dir(path: str, option: str, *, empty: bool = True) -> str:

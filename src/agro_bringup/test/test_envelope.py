@@ -4,6 +4,7 @@ import json
 import pytest
 
 from agro_bringup import envelope as env
+from agro_bringup.envelope import runner, sweeps
 
 
 def test_ranges_and_refusals():
@@ -58,7 +59,7 @@ def test_an_interrupted_sweep_resumes_from_the_cache(small_throw_sweep, monkeypa
 
     def boom(*a, **k):
         raise AssertionError('a cached chunk ran again')
-    monkeypatch.setattr(env, 'run_chunk', boom)
+    monkeypatch.setattr(runner, 'run_chunk', boom)
     again = [c for ch in env.run_chunks(setting, chunks, cache_dir=str(cache)) for c in ch]
     assert again == cells
 
@@ -75,9 +76,9 @@ def test_dask_gives_the_local_results(small_throw_sweep):
 
 
 def test_monte_carlo_summary():
-    chunks = env.monte_carlo_chunks({'scenario': 'drop'}, 3, seed=1, laws=('pd',))
-    assert len(chunks) == 3 and chunks[0].robot_overrides != chunks[1].robot_overrides
-    again = env.monte_carlo_chunks({'scenario': 'drop'}, 3, seed=1, laws=('pd',))
+    chunks = env.monte_carlo_chunks({'scenario': 'drop'}, 3, seed=1, laws=('pd',), chunk_size=1)
+    assert len(chunks) == 3 and chunks[0].draws[0].robot != chunks[1].draws[0].robot
+    again = env.monte_carlo_chunks({'scenario': 'drop'}, 3, seed=1, laws=('pd',), chunk_size=1)
     assert chunks == again, 'the same seed draws the same robots'
     cells = [{'law': 'pd', 'success': ok, 'draws': {'a': a, 'b': 1.0},
               'true_roll_deg_at_touchdown': e, 'true_pitch_deg_at_touchdown': 0.0}
@@ -173,21 +174,21 @@ def test_a_chunk_is_not_taken_from_the_cache_once_the_code_changed(tmp_path, mon
     path = tmp_path / f'{chunk.key(setting)}.json'
     path.write_text('[{"cached": true}]')
     assert env.run_chunks(setting, [chunk], cache_dir=str(tmp_path)) == [[{'cached': True}]]
-    monkeypatch.setattr(env, '_CODE_DIGEST', ['a law was edited'])
-    monkeypatch.setattr(env, 'run_chunk', lambda s, c: [{'ran': True}])
+    monkeypatch.setattr(sweeps, '_CODE_DIGEST', ['a law was edited'])
+    monkeypatch.setattr(runner, 'run_chunk', lambda s, c: [{'ran': True}])
     assert env.run_chunks(setting, [chunk], cache_dir=str(tmp_path)) == [[{'ran': True}]]
 
 
 def test_monte_carlo_with_the_detection_fixed():
     chunks = env.monte_carlo_chunks({'scenario': 'drop'}, 2, seed=3, laws=('pd', 'min-time'),
-                                    debounce_s=0.04)
+                                    debounce_s=0.04, chunk_size=1)
     assert [c.law for c in chunks] == ['pd', 'min-time', 'pd', 'min-time']
-    assert all(c.mode_overrides == (('freefall_debounce_s', 0.04), ('freefall_still_time_s', 0.0))
+    assert all(c.draws[0].mode == (('freefall_debounce_s', 0.04), ('freefall_still_time_s', 0.0))
                for c in chunks), 'every fall waits 0.04 s, from a still hold too'
     assert 'freefall_debounce_s' not in chunks[0].cells[0]['draws']
-    drawn = env.monte_carlo_chunks({'scenario': 'drop'}, 2, seed=3, laws=('pd',))
-    assert chunks[0].robot_overrides == drawn[0].robot_overrides, 'the same robots'
-    assert chunks[0].sim_overrides == drawn[0].sim_overrides
+    drawn = env.monte_carlo_chunks({'scenario': 'drop'}, 2, seed=3, laws=('pd',), chunk_size=1)
+    assert chunks[0].draws[0].robot == drawn[0].draws[0].robot, 'the same robots'
+    assert chunks[0].draws[0].sim == drawn[0].draws[0].sim
 
 
 def test_monte_carlo_paper_cases_with_min_time(capsys):
