@@ -27,7 +27,7 @@ from agro_bringup.envelope.stats import (quantile_key, QUANTILES, safe_speeds,
                                          summarise_monte_carlo, summarise_paired,
                                          summarise_robustness, summarise_tails,
                                          summarise_tumble)
-from agro_bringup.envelope.sweeps import (DEFAULT_LAWS, LAWS, PAPER_FOUR, SUCCESS_ANGLE_DEG,
+from agro_bringup.envelope.sweeps import (DEFAULT_LAWS, LAWS, MC_CHUNK_SIZE, PAPER_FOUR, SUCCESS_ANGLE_DEG,
                                           SUCCESS_SPREAD_S, TARGET_ERROR_DEG,
                                           TARGET_RATE_RAD_S, TUMBLE_AXES, EnvelopeError,
                                           _height_max_m, default_setting, drive_off_chunks,
@@ -81,7 +81,10 @@ def parser() -> argparse.ArgumentParser:
     common(d)
     m = sub.add_parser('monte-carlo', help='N draws of what is uncertain')
     m.add_argument('--scenario', default='drop', help='any agro throw scenario')
-    m.add_argument('--samples', type=int, default=200, metavar='N')
+    m.add_argument('--samples', type=int, default=200, metavar='N', help='draws, 1..100000')
+    m.add_argument('--chunk-size', type=int, default=MC_CHUNK_SIZE, metavar='N',
+                   help=f'draws per simulator batch, 1..1024 (default {MC_CHUNK_SIZE}; the '
+                   'results do not depend on it)')
     m.add_argument('--from-driving', action='store_true')
     m.add_argument('--paper', action='store_true', help="the paper's four cases (drop and "
                    'ledge, preset and from driving) on the same draws, instead of --scenario')
@@ -207,6 +210,8 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
                                     f"{', '.join(scenario_names())}")
             if not 1 <= args.samples <= 100000:
                 raise EnvelopeError('--samples must be 1..100000')
+            if not 1 <= args.chunk_size <= 1024:
+                raise EnvelopeError('--chunk-size must be 1..1024')
             cases = PAPER_FOUR if args.paper else ((args.scenario, args.from_driving),)
             rates = {f'{a}_rate_deg_s': getattr(args, f'{a}_rate_deg_s') for a in TUMBLE_AXES
                      if getattr(args, f'{a}_rate_deg_s') is not None}
@@ -217,7 +222,8 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
                     raise EnvelopeError(str(exc)) from None
             chunks = [ch for sc, fd in cases for ch in monte_carlo_chunks(
                 {'scenario': sc, **({'from_driving': True} if fd else {}), **rates},
-                args.samples, seed=args.seed, laws=laws, debounce_s=args.detection)]
+                args.samples, seed=args.seed, laws=laws, debounce_s=args.detection,
+                chunk_size=args.chunk_size)]
         cache = args.cache or None
         if cache:
             check_output_dir(cache, '--cache', prog)
