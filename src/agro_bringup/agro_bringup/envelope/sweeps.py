@@ -264,10 +264,11 @@ def fixed_detection(delay_s: float) -> tuple[tuple[str, Any], ...]:
     return (('freefall_debounce_s', float(delay_s)), ('freefall_still_time_s', 0.0))
 
 
-MC_CHUNK_SIZE = 64
+MC_CHUNK_SIZE = 128
 """Draws per Monte Carlo chunk (one simulator batch): large enough that the batch's Python
-work per IMU period is spread over many robots, small enough that a worker's series of one
-chunk stay in memory (about 16 MB) and an interrupted run loses little."""
+work per IMU period is spread over many robots (CPU per draw, measured on the drop with
+pd: 9.6 ms at 32, 6.2 at 64, 4.9 at 128, 4.3 at 256), small enough that a worker's series
+of one chunk stay in memory (about 32 MB) and an interrupted run loses little."""
 
 
 def draw_specs(samples: int, *, seed: int = 0, debounce_s: Optional[float] = None
