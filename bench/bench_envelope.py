@@ -55,6 +55,10 @@ def load() -> str:
     return ' '.join(f'{x:.2f}' for x in os.getloadavg())
 
 
+def met(ok: bool) -> str:
+    return 'met' if ok else 'not met'
+
+
 def measure(label: str, run: Callable[[], Any], throws: int) -> dict[str, Any]:
     la = load()
     t0, c0 = time.perf_counter(), cpu_s()
@@ -117,7 +121,6 @@ def main() -> int:
                       lambda: env.run_chunks(setting, chunks, workers=w, progress=progress),
                       args.big)
         rows.append(big)
-    by = {r['label'].split(' (')[0].split(',')[0]: r for r in rows}
     mc_row, sweep_row, one_row = rows[1], rows[0], rows[3]
     lines = [
         f'monte-carlo / throw sweep       : {mc_row["per_min"] / sweep_row["per_min"]:.2f}x wall, '
@@ -126,20 +129,19 @@ def main() -> int:
         f'{mc_row["per_cpu_min"] / one_row["per_cpu_min"]:.1f}x CPU',
         f'--paper / throw sweep           : {rows[2]["per_min"] / sweep_row["per_min"]:.2f}x wall',
         f'target {TARGET_PER_MIN:,} throws/min with {w} workers: monte-carlo '
-        f'{mc_row["per_min"]:,.0f} wall ({"met" if mc_row["per_min"] >= TARGET_PER_MIN else "not met"}'
-        f' at this load), {w * mc_row["per_cpu_min"]:,.0f} from CPU time with {w} cores to itself'
-        f' ({"met" if w * mc_row["per_cpu_min"] >= TARGET_PER_MIN else "not met"})']
+        f'{mc_row["per_min"]:,.0f} wall ({met(mc_row["per_min"] >= TARGET_PER_MIN)} at this '
+        f'load), {w * mc_row["per_cpu_min"]:,.0f} from CPU time with {w} cores to itself '
+        f'({met(w * mc_row["per_cpu_min"] >= TARGET_PER_MIN)})']
     if big:
         lines.append(f'100,000-draw target: {args.big} draws in {big["wall_s"]:.0f} s '
-                     f'({"met" if big["wall_s"] * 100000 / args.big <= BIG_TARGET_S else "not met"})')
+                     f'({met(big["wall_s"] * 100000 / args.big <= BIG_TARGET_S)})')
     else:
         est = 100000 / (w * mc_row['per_cpu_min'])
         lines.append(f'100,000 draws: not run (--big); from CPU time with {w} cores to itself '
-                     f'about {est:.1f} min (target 10), at this run\'s wall rate '
+                     f"about {est:.1f} min (target 10), at this run's wall rate "
                      f'{100000 / mc_row["per_min"]:.1f} min')
     for line in lines:
         print(line)
-    del by
     if args.write:
         os.makedirs(os.path.dirname(args.write), exist_ok=True)
         with open(args.write, 'w', encoding='utf-8') as f:
@@ -148,7 +150,7 @@ def main() -> int:
                     f'bench/bench_envelope.py {" ".join(sys.argv[1:])}`\n\n')
             f.write(f'- date: {datetime.datetime.now(datetime.timezone.utc):%Y-%m-%d %H:%M} '
                     f'UTC\n- machine: {os.cpu_count()} cores, shared (load average at the end '
-                    f'{load()}; wall-time rates are this run\'s share of the cores)\n'
+                    f"{load()}; wall-time rates are this run's share of the cores)\n"
                     f'- workers: {w}\n\n')
             f.write('| run | throws | wall [s] | throws/min | CPU [s] | throws per CPU-min '
                     '| load before | load after |\n|---|---:|---:|---:|---:|---:|---|---|\n')

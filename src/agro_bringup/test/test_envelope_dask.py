@@ -48,7 +48,7 @@ def _wait_for(pred, timeout_s, what):
 
 @pytest.fixture
 def cluster(tmp_path):
-    """A scheduler and two single-threaded workers without nannies (a kill is final)."""
+    """Start a scheduler and two single-threaded workers without nannies (a kill is final)."""
     if not os.access(DASK, os.X_OK):
         pytest.skip(f'no dask command at {DASK}')
     info = tmp_path / 'scheduler.json'

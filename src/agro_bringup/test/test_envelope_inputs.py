@@ -37,10 +37,10 @@ def test_bad_paths_and_addresses_are_one_line(capsys, tmp_path):
     for argv, words in (
             (['--cache', '/proc/x'], "cannot use --cache '/proc/x'"),
             (['--cache', str(a_file)], 'exists and is not a folder'),
-            (['--cache', str(a_file / 'below')], "cannot use --cache"),
+            (['--cache', str(a_file / 'below')], 'cannot use --cache'),
             (['--plot', '/proc/x.png'], "cannot write --plot '/proc/x.png'"),
             (['--plot', str(tmp_path)], 'is a directory'),
-            (['--csv', '/proc/x.csv'], "cannot write --csv"),
+            (['--csv', '/proc/x.csv'], 'cannot write --csv'),
             (['--dask', 'not a url'], "--dask 'not a url': not a scheduler address"),
             (['--dask', 'tcp://'], 'not a scheduler address')):
         _one_line_error(capsys, ['monte-carlo', '--samples', '1', '--workers', '1', *argv],

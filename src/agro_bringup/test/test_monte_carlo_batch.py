@@ -39,7 +39,7 @@ def test_twenty_drawn_robots_in_one_batch_land_as_each_does_alone(setting, law):
     single = [c for ch in alone for c in runner.run_chunk(setting, ch)]
     if law == 'pd':      # (without a controller they all keep the release attitude)
         errors = [_error(c) for c in batch]
-        assert len(set(round(e, 6) for e in errors)) == DRAWS, 'twenty different landings'
+        assert len({round(e, 6) for e in errors}) == DRAWS, 'twenty different landings'
     for a, b in zip(batch, single):
         assert abs(_error(a) - _error(b)) <= 1e-9
         assert a == b, 'every figure of the cell, to the bit'

@@ -19,8 +19,8 @@ Packed arrays (column layouts below):
 - ``CMD`` (N, 9): wheel mode, wheel setpoints (4), steering targets (4);
 - ``BK`` (N, NBK): bookkeeping and the kinematics of the current state;
 - ``RP`` (N, NRP): each robot's scalar parameters (a batch may hold robots with different
-  inertias, motor and servo limits: the Monte Carlo's draws); ``SP`` (4, 3) steering axes, ``SIDE`` (4,), ``CHP`` (9, 3)
-  chassis sample points, ``BUMPS`` (B, 3).
+  inertias, motor and servo limits: the Monte Carlo's draws); ``SP`` (4, 3) steering axes,
+  ``SIDE`` (4,), ``CHP`` (9, 3) chassis sample points, ``BUMPS`` (B, 3).
 """
 from __future__ import annotations
 

@@ -19,7 +19,8 @@ from typing import Any, Optional, Sequence
 
 from agro_bringup.cli_common import (SEED_MAX, CliError, Parser, check_output_dir,
                                      check_output_file, finite, seed)
-from agro_bringup.envelope.plots import plot_drive_off, plot_monte_carlo, plot_throw, write_csv
+from agro_bringup.envelope.plots import (plot_drive_off, plot_monte_carlo, plot_throw,
+                                         write_csv)
 from agro_bringup.envelope.runner import (Interrupted, Progress, check_dask_address,
                                           check_workers, max_workers, raise_on_signals,
                                           run_chunks)
@@ -27,8 +28,8 @@ from agro_bringup.envelope.stats import (quantile_key, QUANTILES, safe_speeds,
                                          summarise_monte_carlo, summarise_paired,
                                          summarise_robustness, summarise_tails,
                                          summarise_tumble)
-from agro_bringup.envelope.sweeps import (DEFAULT_LAWS, LAWS, MC_CHUNK_SIZE, PAPER_FOUR, SUCCESS_ANGLE_DEG,
-                                          SUCCESS_SPREAD_S, TARGET_ERROR_DEG,
+from agro_bringup.envelope.sweeps import (DEFAULT_LAWS, LAWS, MC_CHUNK_SIZE, PAPER_FOUR,
+                                          SUCCESS_ANGLE_DEG, SUCCESS_SPREAD_S, TARGET_ERROR_DEG,
                                           TARGET_RATE_RAD_S, TUMBLE_AXES, EnvelopeError,
                                           _height_max_m, default_setting, drive_off_chunks,
                                           fixed_detection, monte_carlo_chunks, parse_range,

@@ -113,7 +113,7 @@ class Progress:
 
 # ----------------------------------------------------------------------------- workers
 def max_workers() -> int:
-    """The most worker processes a sweep starts: the cores this process may run on."""
+    """Return the most worker processes a sweep starts: the cores this process may use."""
     try:
         return max(1, len(os.sched_getaffinity(0)))
     except (AttributeError, OSError):          # pragma: no cover (not Linux)

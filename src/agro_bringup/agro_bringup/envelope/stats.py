@@ -61,7 +61,7 @@ def quantile_interval(values: Sequence[float], q: float = 0.95, confidence: floa
 
 
 def _log_binomial(n: int) -> np.ndarray:
-    """log C(n, j) for j = 0..n (cumulative sums of logs: exact enough, fast for 10^5)."""
+    """Log C(n, j) for j = 0..n (cumulative sums of logs: exact enough, fast for 10^5)."""
     logs = np.log(np.arange(1, n + 1, dtype=float))
     lf = np.concatenate([[0.0], np.cumsum(logs)])       # log j!
     return lf[n] - lf - lf[::-1]

@@ -317,7 +317,7 @@ def monte_carlo_chunks(scenario_cell: dict[str, Any], samples: int, *, seed: int
                        laws: Sequence[str] = ('pd',),
                        debounce_s: Optional[float] = None,
                        chunk_size: int = MC_CHUNK_SIZE) -> list[Chunk]:
-    """The draws of :func:`draw_specs`, ``chunk_size`` to a chunk, for every law.
+    """Return the draws of :func:`draw_specs`, ``chunk_size`` to a chunk, for every law.
 
     Each draw is its own robot, but draws run together in one batch (a parameter row per
     robot in the kernel, an IMU noise stream per robot): a draw's cell is the same whether
