@@ -191,15 +191,29 @@ def test_monte_carlo_with_the_detection_fixed():
     assert chunks[0].draws[0].sim == drawn[0].draws[0].sim
 
 
-def test_monte_carlo_paper_cases_with_min_time(capsys):
+def test_monte_carlo_paper_cases_with_min_time(capsys, tmp_path):
     """``--paper --laws pd,min-time``: both laws on the same drawn robots in the four cases.
 
     Two draws (seed 0): min-time lands stiller than pd on the drop and the preset ledge (as
     in all 200 draws of the README's run; on the ledge from driving only in 110 of 200).
     """
+    plot = tmp_path / 'mc.png'
     assert env.main(['monte-carlo', '--paper', '--samples', '2', '--laws', 'pd,min-time',
-                     '--detection', '0.04', '--cache', '', '--workers', '1', '--json']) == 0
+                     '--detection', '0.04', '--cache', '', '--workers', '1', '--json',
+                     '--plot', str(plot)]) == 0
     doc = json.loads(capsys.readouterr().out)
+    assert plot.stat().st_size > 10000, 'the complementary CDFs'
+    assert [(t['case'], t['law']) for t in doc['tails']] == [
+        (r['case'], r['law']) for r in doc['robustness']]
+    for t in doc['tails']:
+        assert {'p50', 'p95', 'p99', 'p99.9', 'max', 'p99.9_95'} <= set(t['error_deg'])
+        assert {'p50', 'p95', 'p99', 'p99.9', 'max'} <= set(t['rate_rad_s'])
+        assert len(t['worst']) == 2 and 'draws' in t['worst'][0]
+        assert len(t['failure_rate_95']) == 2 and t['tail_ranking_error']
+    assert [(p['case'], p['first'], p['second'], p['pairs']) for p in doc['paired']] == [
+        (case, 'pd', 'min-time', 2) for case in ('drop, preset', 'drop, from driving',
+                                                 'ledge, preset', 'ledge, from driving')]
+    assert all(p['worse_by_more_than_1_deg'] in (0, 1, 2) for p in doc['paired'])
     rows = doc['robustness']
     assert [(r['case'], r['law']) for r in rows] == [
         (case, law) for case in ('drop, preset', 'drop, from driving', 'ledge, preset',
@@ -258,3 +272,65 @@ def test_the_tumble_sweep_takes_the_noise_seed():
     b = env.tumble_chunks([('drop', False)], ['roll'], [45.0], seed=1)
     assert [c.cells for c in a] == [c.cells for c in b]
     assert [c.seed for c in a] == [0, 0] and all(c.seed != 0 for c in b)
+
+
+def test_tails_per_case_and_law():
+    """p50..p99.9 with order-statistic intervals, failures with Wilson's, the ten worst."""
+    n = 4000
+    cells = [_cell('pd', 'drop', 0.001 * k, 0.0001 * k, a=float(k % 7), b=float(k))
+             for k in range(n)]
+    for c in cells:
+        c['success'] = c['true_roll_deg_at_touchdown'] <= 3.8005
+        c['sample'] = int(round(c['true_roll_deg_at_touchdown'] * 1000))
+    row, = env.summarise_tails(cells)
+    assert (row['case'], row['law'], row['samples']) == ('drop, preset', 'pd', n)
+    e = row['error_deg']
+    assert e['p50'] == pytest.approx(env.percentile([0.001 * k for k in range(n)], 0.5))
+    assert e['max'] == pytest.approx(3.999)
+    for key, q in (('p50', 0.5), ('p95', 0.95), ('p99', 0.99), ('p99.9', 0.999)):
+        lo, hi = e[key + '_95']
+        assert lo < e[key] < hi, key
+        assert [lo, hi] == list(env.quantile_interval([0.001 * k for k in range(n)], q))
+    assert row['failures'] == 199 and row['failure_rate'] == pytest.approx(199 / n)
+    lo, hi = row['failure_rate_95']
+    assert (lo, hi) == env.wilson_interval(199, n)
+    assert [w['sample'] for w in row['worst']] == list(range(3999, 3989, -1))
+    assert row['worst'][0]['draws'] == {'a': 3999 % 7, 'b': 3999.0}
+    few, = env.summarise_tails(cells[:200])
+    assert few['error_deg']['p99.9_95'][1] is None, '200 draws: no upper end for p99.9'
+
+
+def test_the_tail_ranking_finds_what_moves_the_tail_not_the_median():
+    """'bulk' orders most draws (Spearman), 'rare' makes the worst 5 %: rare ranks first."""
+    rng = __import__('numpy').random.default_rng(0)
+    cells = []
+    for k in range(2000):
+        bulk, rare = float(rng.uniform()), float(rng.uniform())
+        err = bulk + (20.0 * (rare - 0.8) if rare > 0.8 and rng.uniform() < 0.3 else 0.0)
+        cells.append(_cell('pd', 'drop', err, 0.1, bulk=bulk, rare=rare))
+        cells[-1]['success'] = True
+    row, = env.summarise_tails(cells)
+    rank = row['tail_ranking_error']
+    assert rank[0]['parameter'] == 'rare' and rank[0]['tail_shift'] > 1.0
+    assert rank[0]['tail_share_high_quarter'] > 0.9
+    rho = {r['parameter']: r['spearman_rho'] for r in rank}
+    assert rho['bulk'] > rho['rare'], 'the median view ranks them the other way'
+
+
+def test_draw_by_draw_against_the_first_law():
+    cells = []
+    for k in range(10):
+        for law, e in (('pd', 1.0 + k), ('min-time', 1.0 + k + (2.5 if k == 4 else
+                                                               1.5 if k == 7 else -0.5))):
+            c = _cell(law, 'drop', e, 0.1, a=float(k))
+            c['sample'] = k
+            cells.append(c)
+    cells.append({**_cell('min-time', 'ledge', 1.0, 0.1), 'sample': 0})   # no pd: no pair
+    row, = env.summarise_paired(cells, ('pd', 'min-time'))
+    assert (row['case'], row['first'], row['second'], row['pairs']) == \
+        ('drop, preset', 'pd', 'min-time', 10)
+    assert row['worst_difference_deg'] == pytest.approx(2.5) and row['worst_sample'] == 4
+    assert row['worst_first_error_deg'] == 5.0 and row['worst_second_error_deg'] == 7.5
+    assert row['worse_by_more_than_1_deg'] == 2 and row['better_by_more_than_1_deg'] == 0
+    assert row['best_difference_deg'] == pytest.approx(-0.5)
+    assert env.summarise_paired(cells, ('pd',)) == []
