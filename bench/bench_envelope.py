@@ -86,6 +86,9 @@ def main() -> int:
     ap.add_argument('--big', type=int, default=0,
                     help='also run this many draws of one case with one law (100000: the '
                     "issue's 10-minute target)")
+    ap.add_argument('--big-cache', metavar='DIR', help="keep the --big run's chunks there "
+                    '(then `agro envelope monte-carlo --samples N --laws pd --seed 3 --cache DIR'
+                    '` prints its tails from them)')
     ap.add_argument('--write', default=RESULTS, help='results file ("" for none)')
     args = ap.parse_args()
     setting = env.default_setting()
@@ -117,9 +120,12 @@ def main() -> int:
     if args.big:
         chunks = env.monte_carlo_chunks({'scenario': 'drop'}, args.big, laws=('pd',), seed=3)
         progress = env.Progress(args.big, 'big')
+        if args.big_cache:
+            os.makedirs(args.big_cache, exist_ok=True)
+        big_setting = env.default_setting(seed=3)     # as agro envelope --seed 3 makes it
         big = measure(f'{args.big} draws, drop, pd',
-                      lambda: env.run_chunks(setting, chunks, workers=w, progress=progress),
-                      args.big)
+                      lambda: env.run_chunks(big_setting, chunks, workers=w, progress=progress,
+                                             cache_dir=args.big_cache), args.big)
         rows.append(big)
     mc_row, sweep_row, one_row = rows[1], rows[0], rows[3]
     lines = [
