@@ -23,7 +23,7 @@ from agro_bringup.envelope.plots import (plot_drive_off, plot_monte_carlo, plot_
                                          write_csv)
 from agro_bringup.envelope.runner import (Interrupted, Progress, check_dask_address,
                                           check_workers, max_workers, raise_on_signals,
-                                          run_chunks)
+                                          restore_signals, run_chunks)
 from agro_bringup.envelope.stats import (quantile_key, QUANTILES, safe_speeds,
                                          summarise_monte_carlo, summarise_paired,
                                          summarise_robustness, summarise_tails,
@@ -148,11 +148,18 @@ def parse_cases(text: str) -> list[tuple[str, bool]]:
 
 def main(argv: Optional[Sequence[str]] = None) -> int:
     """``agro envelope SWEEP [options]``; 0 on success, 1 failed, 2 usage."""
-    from agro_bringup.param_files import robot_params
     try:
-        raise_on_signals()
-    except ValueError:          # not the main thread (a test's): Ctrl-C only
-        pass
+        previous = raise_on_signals()
+    except ValueError:          # not the main thread: Ctrl-C only
+        previous = {}
+    try:
+        return _main(argv)
+    finally:
+        restore_signals(previous)
+
+
+def _main(argv: Optional[Sequence[str]]) -> int:
+    from agro_bringup.param_files import robot_params
     prog = 'agro envelope'
     try:
         args = parser().parse_args(argv)

@@ -169,15 +169,22 @@ class Interrupted(KeyboardInterrupt):
     """A sweep stopped by a signal (SIGTERM, SIGHUP) as by Ctrl-C."""
 
 
-def raise_on_signals() -> None:
+def raise_on_signals() -> dict[int, Any]:
     """Turn SIGTERM and SIGHUP into :class:`Interrupted` in this (the main) thread.
 
     So a sweep stopped by ``kill`` stops its worker pool and keeps its cache as Ctrl-C does.
+    Returns the handlers it replaced (for :func:`restore_signals`); ValueError outside the
+    main thread.
     """
     def handler(signum, _frame):
         raise Interrupted(signal.Signals(signum).name)
-    for sig in (signal.SIGTERM, signal.SIGHUP):
-        signal.signal(sig, handler)
+    return {sig: signal.signal(sig, handler) for sig in (signal.SIGTERM, signal.SIGHUP)}
+
+
+def restore_signals(previous: dict[int, Any]) -> None:
+    """Put back the handlers :func:`raise_on_signals` replaced."""
+    for sig, h in previous.items():
+        signal.signal(sig, h)
 
 
 # ----------------------------------------------------------------------------- dask
