@@ -33,3 +33,23 @@
       chassis_bottom_m: 0.02                # chassis underside below base_link: 6.3 cm ground
                                             # clearance under 0.0826 m wheels (estimate)
       chassis_half_size_m: [0.27, 0.15]     # chassis underside half length x, half width y (estimate)
+      # The rest of the collision geometry (agro_sim: docs/SIMULATOR.md, "Collision geometry").
+      # The paper gives no dimensions: all are estimates from its description (80/20 frame,
+      # batteries cradled in the centre, a carry handle, the "tail pillar" carrying the Mbed
+      # controller and the R-XSR receiver) and its photos.
+      chassis_top_m: 0.08                   # chassis top above base_link: a 0.10 m deep frame
+                                            # around two 6S 16 Ah packs (estimate)
+      steering_module_half_size_m: 0.03     # HS-1000SGT servo housing, 6 x 6 cm at each
+                                            # steering axis (estimate)
+      steering_module_top_m: 0.06           # servo housing top above base_link (estimate)
+      steering_module_bottom_m: 0.02        # servo housing underside below base_link (estimate)
+      tail_pillar_position_m: [-0.20, 0.0]  # tail pillar axis (x, y) near the rear (estimate)
+      tail_pillar_half_size_m: 0.03         # 6 x 6 cm pillar (estimate)
+      tail_pillar_top_m: 0.23               # 0.15 m above the chassis top: a Nucleo-64 board
+                                            # and the receiver on it (estimate)
+      handle_half_length_m: 0.10            # carry handle 0.2 m long along x, on top (estimate)
+      handle_top_m: 0.13                    # 5 cm above the chassis top (estimate)
+      wheel_rated_force_n: 1800.0           # estimate from the hub-motor class: a hoverboard
+                                            # is sold for riders up to about 120 kg on two hub
+                                            # motors (590 N each, static); times 3 for shocks
+                                            # (an assumed factor, no rating published)

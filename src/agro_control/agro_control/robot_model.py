@@ -63,6 +63,24 @@ ROBOT_PARAMS: dict[str, Param] = {
     'chassis_bottom_m': _required('chassis underside below base_link', 'm', 0.0, 0.5),
     'chassis_half_size_m': _required('chassis underside half length x, half width y', 'm',
                                      0.01, 2.0, length=2),
+    'chassis_top_m': _required('chassis top above base_link (the box from -chassis_bottom_m '
+                               'to here)', 'm', 0.0, 1.0),
+    'steering_module_half_size_m': _required('steering servo housing at each steering axis: '
+                                             'half its size in x and y', 'm', 0.005, 0.5),
+    'steering_module_top_m': _required('steering servo housing top above base_link', 'm',
+                                       -0.5, 1.0),
+    'steering_module_bottom_m': _required('steering servo housing underside below base_link',
+                                          'm', -0.5, 1.0),
+    'tail_pillar_position_m': _required('tail pillar (controller and receiver) axis in '
+                                        'base_link (x, y)', 'm', -2.0, 2.0, length=2),
+    'tail_pillar_half_size_m': _required('tail pillar half width (square section)', 'm',
+                                         0.005, 0.5),
+    'tail_pillar_top_m': _required('tail pillar top above base_link', 'm', 0.0, 2.0),
+    'handle_half_length_m': _required('carry handle: half its length along x (at y = 0)',
+                                      'm', 0.005, 1.0),
+    'handle_top_m': _required('carry handle top above base_link', 'm', 0.0, 2.0),
+    'wheel_rated_force_n': _required('largest contact force one wheel (hub motor, axle, '
+                                     'bracket) is taken to survive', 'N', 1.0, 1e6),
 }
 """The ``robot.*`` parameters: names, units and plausible ranges (a value outside is a typo
 or a unit mix-up, refused with a one-line error). All are required: the values are in
@@ -94,6 +112,16 @@ class RobotParams:
     imu_position_m: tuple[float, float, float]
     chassis_bottom_m: float
     chassis_half_size_m: tuple[float, float]
+    chassis_top_m: float
+    steering_module_half_size_m: float
+    steering_module_top_m: float
+    steering_module_bottom_m: float
+    tail_pillar_position_m: tuple[float, float]
+    tail_pillar_half_size_m: float
+    tail_pillar_top_m: float
+    handle_half_length_m: float
+    handle_top_m: float
+    wheel_rated_force_n: float
 
     def __post_init__(self) -> None:
         positive = ('total_mass_kg', 'wheel_module_mass_kg', 'wheelbase_m', 'track_m',
@@ -115,6 +143,14 @@ class RobotParams:
             raise ParamError('robot parameter chassis_half_size_m must be two positive numbers')
         if not 0.0 <= self.chassis_bottom_m:
             raise ParamError('robot parameter chassis_bottom_m must not be negative')
+        if not -self.chassis_bottom_m < self.chassis_top_m:
+            raise ParamError('robot parameter chassis_top_m must be above the underside '
+                             '(-chassis_bottom_m)')
+        if not -self.steering_module_bottom_m < self.steering_module_top_m:
+            raise ParamError('robot parameter steering_module_top_m must be above '
+                             '-steering_module_bottom_m')
+        if len(self.tail_pillar_position_m) != 2:
+            raise ParamError('robot parameter tail_pillar_position_m must be two numbers')
         if len(self.imu_position_m) != 3:
             raise ParamError('robot parameter imu_position_m must be three numbers')
         if not self.steering_min_rad < 0 < self.steering_max_rad:

@@ -156,6 +156,67 @@ class Kinematics:
     h_steer_b: np.ndarray     # (N, 3) angular momentum due to steering motion, base_link
 
 
+PART_NAMES: tuple[str, ...] = ('chassis', 'tail_pillar', 'handle', 'steering_module')
+"""The body's parts that are not tyres, in the order of every per-part array."""
+
+TRIPOD_COS, TRIPOD_SIN = -0.5, float(np.sqrt(3.0) / 2.0)
+"""A wheel disc's two more rim points: 120 deg either side of its lowest one."""
+
+
+def body_points(robot: RobotParams) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Return the body's collision sample points in base_link, their pad areas and parts.
+
+    Points (P, 3) [m]; area (P,) [m^2] (-1: a chassis box point, whose share is a ninth
+    of the box face that looks most down); part (P,) index into :data:`PART_NAMES`.
+
+    - the chassis box, from -chassis_bottom_m to chassis_top_m over chassis_half_size_m:
+      a 3 x 3 x 3 grid of its surface (8 corners, 12 edge midpoints, 6 face centres),
+      the underside's nine first;
+    - each steering servo housing: the four corners of its outer side (away from the
+      chassis), top and bottom;
+    - the tail pillar: its top's four corners;
+    - the carry handle: three points along its top bar.
+    """
+    hx, hy = robot.chassis_half_size_m
+    zb, zt = -robot.chassis_bottom_m, robot.chassis_top_m
+    zm = 0.5 * (zb + zt)
+    pts: list[tuple[float, float, float]] = []
+    area: list[float] = []
+    part: list[int] = []
+    for z in (zb, zt, zm):
+        for x in (-hx, 0.0, hx):
+            for y in (-hy, 0.0, hy):
+                if z == zm and x == 0.0 and y == 0.0:
+                    continue
+                pts.append((x, y, z))
+                area.append(-1.0)
+                part.append(0)
+    m = robot.steering_module_half_size_m
+    for s_b, side in zip(robot.steering_positions_m, robot.axle_side):
+        for z in (-robot.steering_module_bottom_m, robot.steering_module_top_m):
+            for dx in (-m, m):
+                pts.append((s_b[0] + dx, s_b[1] + side * m, z))
+                area.append(m * m)
+                part.append(3)
+    px, py = robot.tail_pillar_position_m
+    ph = robot.tail_pillar_half_size_m
+    for dx in (-ph, ph):
+        for dy in (-ph, ph):
+            pts.append((px + dx, py + dy, robot.tail_pillar_top_m))
+            area.append(ph * ph)
+            part.append(1)
+    hl = robot.handle_half_length_m
+    for x in (-hl, 0.0, hl):
+        pts.append((x, 0.0, robot.handle_top_m))
+        area.append(HANDLE_WIDTH_M * 2.0 * hl / 3.0)
+        part.append(2)
+    return np.array(pts), np.array(area), np.array(part, dtype=int)
+
+
+HANDLE_WIDTH_M = 0.02
+"""The carry handle's bar width, for its area on a pad (display-level detail)."""
+
+
 class Dynamics:
     """AGRO's equations of motion for a batch of N robots.
 
@@ -189,15 +250,20 @@ class Dynamics:
         # add where they overlap, so the sum is the bound)
         self._top_m = max(self.terrain.ledge_height_m, 0.0,
                           sum(max(b[2], 0.0) for b in self.terrain.bumps))
-        # the chassis underside: a plate at z = -chassis_bottom_m, sampled at its corners,
-        # edge midpoints and centre for floor contact (belly landings, bumps)
+        # the body's collision geometry (docs/SIMULATOR.md, "Collision geometry"): sample
+        # points in base_link with the part each belongs to and its share of a pad's area
         hx, hy = robot.chassis_half_size_m
         self.chassis_half = np.array([hx, hy])
         self.chassis_z_b = -robot.chassis_bottom_m
-        self.chassis_points_b = np.array([[x, y, self.chassis_z_b] for x in (-hx, 0.0, hx)
-                                          for y in (-hy, 0.0, hy)])
-        # each sample point stands for its share of the underside (pressing into a pad)
-        self.chassis_point_area_m2 = 4.0 * hx * hy / len(self.chassis_points_b)
+        self.chassis_top_b = robot.chassis_top_m
+        points, area, part = body_points(robot)
+        self.body_points_b = points
+        self.body_area_m2 = area
+        self.body_part = part
+        h = self.chassis_top_b - self.chassis_z_b
+        # a box point's share of the face that looks most down: top/bottom, sides, ends
+        self.box_face_area_m2 = (4.0 * hx * hy / 9.0, 2.0 * hx * h / 9.0, 2.0 * hy * h / 9.0)
+        self.chassis_point_area_m2 = self.box_face_area_m2[0]
 
     # ----------------------------------------------------------------- kinematics
     def _mass_geometry(self, delta: np.ndarray, delta_dot: np.ndarray):
@@ -324,11 +390,16 @@ class Dynamics:
 
     # ----------------------------------------------------------------- contact
     def contacts(self, st: State, kin: Kinematics):
-        """Contact point, force (world) and penetration of each wheel, shapes (N, 4, ...).
+        """Contact points, forces (world) and penetration of each wheel.
 
-        One contact per wheel: the rim point lowest along the local ground normal against
-        the floor/ledge top, or the ledge's edge line when that is deeper. Normal force is
-        a spring with penetration-weighted damping; friction is Coulomb with a viscous
+        Returns points and forces (N, 4, 3, 3) (wheel, rim point, xyz), penetration
+        (N, 4) (the deepest of a wheel's points), rotor torques (N, 4), touching (N, 4).
+
+        A wheel is a disc: the rim point lowest along the local ground normal against the
+        floor/ledge top, or the ledge's edge line when that is deeper, and two more rim
+        points 120 deg either side of it, which touch only when the disc lies (nearly)
+        flat (flat, the lowest direction is the module's rolling direction). Normal force
+        is a spring with penetration-weighted damping; friction is Coulomb with a viscous
         slip region.
         """
         centres = self.wheel_centres_w(st, kin)                         # (N, 4, 3)
@@ -337,13 +408,19 @@ class Dynamics:
         _, slope = self.terrain.bump_height_m(centres[..., 0])
         normal = np.stack([-slope, np.zeros_like(slope), np.ones_like(slope)], axis=-1)
         normal /= np.linalg.norm(normal, axis=-1, keepdims=True)
+        ground_normal = normal
         down = -(normal - np.einsum('nwi,nwi->nw', normal, axle_w)[..., None] * axle_w)
         down_norm = np.linalg.norm(down, axis=-1)
         ok = down_norm > 1e-6
-        down = down / np.where(ok, down_norm, 1.0)[..., None]
+        # lying flat: every rim point is as low; take the rolling direction
+        roll_b = np.stack([kin.axle_b[..., 1], -kin.axle_b[..., 0],
+                           np.zeros_like(kin.axle_b[..., 0])], axis=-1)
+        down = np.where(ok[..., None], down / np.where(ok, down_norm, 1.0)[..., None],
+                        to_world(kin.rot, roll_b))
         point = centres + self.r_wheel_m * down
         ground = self.terrain.height_m(point[..., 0])
-        pen = np.where(ok, (ground - point[..., 2]) * normal[..., 2], -1.0)
+        pen = (ground - point[..., 2]) * normal[..., 2]
+        surface = np.ones(pen.shape, dtype=bool)
         if self.terrain.has_ledge:
             t = self.terrain
             ny = axle_w[..., 1]
@@ -361,22 +438,37 @@ class Dynamics:
             pen = np.where(use_c, pen_c, pen)
             point = np.where(use_c[..., None], corner, point)
             normal = np.where(use_c[..., None], d / np.maximum(dist, 1e-9)[..., None], normal)
-        touching = pen > 0.0
-        surface = np.ones(pen.shape, dtype=bool) if not self.terrain.has_ledge else ~use_c
-        # velocity of the tyre material at the contact point
+            surface = ~use_c
+        # the tripod's other two rim points
+        side_dir = _cross(axle_w, down)
+        others = [centres + self.r_wheel_m * (TRIPOD_COS * down + sgn * TRIPOD_SIN * side_dir)
+                  for sgn in (1.0, -1.0)]
+        points = np.stack([point] + others, axis=2)                     # (N, 4, 3, 3)
+        pens = np.stack([pen] + [(self.terrain.height_m(o[..., 0]) - o[..., 2])
+                                 * ground_normal[..., 2] for o in others], axis=2)
+        normals = np.stack([normal, ground_normal, ground_normal], axis=2)
+        surfaces = np.stack([surface, np.ones_like(surface), np.ones_like(surface)], axis=2)
+        # velocity of the tyre material at the contact points
         omega_w = to_world(kin.rot, kin.omega_b)
         steer_w = kin.rot[:, :, 2][:, None, :] * st.delta_dot[..., None]
         rotor_w = omega_w[:, None, :] + steer_w + kin.wheel_speed[..., None] * axle_w
         v_centre = st.v_c[:, None, :] + to_world(
             kin.rot, _cross(kin.omega_b[:, None, :], kin.rho_b) + kin.rho_dot_b)
-        lever = point - centres
-        v_point = v_centre + _cross(rotor_w, lever)
-        force = self._contact_force(pen, v_point, normal, 'tyre', surface)
-        rotor_torque = np.einsum('nwi,nwi->nw', _cross(lever, force), axle_w)
-        return point, force, pen, rotor_torque, touching
+        lever = points - centres[:, :, None, :]
+        v_point = v_centre[:, :, None, :] + _cross(rotor_w[:, :, None, :], lever)
+        force = self._contact_force(pens, v_point, normals, 'tyre', surfaces)
+        rotor_torque = np.einsum('nwji,nwi->nw', _cross(lever, force), axle_w)
+        pen_w = pens.max(axis=2)
+        return points, force, pen_w, rotor_torque, pen_w > 0.0
+
+    @staticmethod
+    def wheel_force_n(force: np.ndarray) -> np.ndarray:
+        """Each wheel's contact force magnitude [N], (N, 4), from :meth:`contacts`' forces."""
+        return np.linalg.norm(force.sum(axis=2), axis=-1)
 
     def _contact_force(self, pen: np.ndarray, v_point: np.ndarray, normal: np.ndarray,
-                       law: str = 'tyre', surface: Optional[np.ndarray] = None) -> np.ndarray:
+                       law: str = 'tyre', surface: Optional[np.ndarray] = None,
+                       area_m2: Optional[np.ndarray] = None) -> np.ndarray:
         """Return the normal force plus regularised Coulomb friction (world).
 
         For penetrations ``pen`` (...), point velocities and contact normals (..., 3).
@@ -394,7 +486,7 @@ class Dynamics:
             on_pad = (pen > 0.0) if surface is None else (pen > 0.0) & surface
             if on_pad.any():
                 pad_fn = (self.pad_wheel_force(pen, -vn) if law == 'tyre'
-                          else self.pad_chassis_force(pen, -vn))
+                          else self.pad_chassis_force(pen, -vn, area_m2))
                 fn = np.where(on_pad, pad_fn, fn)
         v_t = v_point - vn[..., None] * normal
         speed_t = np.linalg.norm(v_t, axis=-1)
@@ -438,57 +530,86 @@ class Dynamics:
         return np.where(d > 0.0, np.maximum(f * hyst + tyre_damping * (rate - rate_f), 0.0),
                         0.0)
 
-    def pad_chassis_force(self, d: np.ndarray, rate: np.ndarray) -> np.ndarray:
-        """Return the normal force [N] of one chassis sample point ``d`` [m] into the pad.
+    def pad_chassis_force(self, d: np.ndarray, rate: np.ndarray,
+                          area_m2: np.ndarray | float | None = None) -> np.ndarray:
+        """Return the normal force [N] of one body sample point ``d`` [m] into the pad.
 
-        Its share of the underside's area, with the foam's hysteresis.
+        Its share ``area_m2`` of the surface (default: a ninth of the underside), with the
+        foam's hysteresis.
         """
         pad = self.terrain.pad
+        area = self.chassis_point_area_m2 if area_m2 is None else area_m2
         sig, _ = pad.stress_pa(np.maximum(d, 0.0) / pad.thickness_m)
         r = pad.unloading_ratio
         hyst = 0.5 * (1.0 + r) + 0.5 * (1.0 - r) * np.tanh(rate / pad.hysteresis_speed_m_s)
-        return np.where(d > 0.0, np.maximum(sig * self.chassis_point_area_m2 * hyst, 0.0), 0.0)
+        return np.where(d > 0.0, np.maximum(sig * area * hyst, 0.0), 0.0)
+
+    def body_point_area_m2(self, rot: np.ndarray) -> np.ndarray:
+        """Each body point's pad area (N, P) [m^2] at orientations rot (N, 3, 3)."""
+        up = np.abs(rot[:, 2, :])                       # world z of the base x, y, z axes
+        face = np.where((up[:, 2] >= up[:, 0]) & (up[:, 2] >= up[:, 1]), 0,
+                        np.where(up[:, 1] >= up[:, 0], 1, 2))
+        box = np.asarray(self.box_face_area_m2)[face]
+        return np.where(self.body_area_m2[None] < 0.0, box[:, None], self.body_area_m2[None])
 
     def chassis_contacts(self, st: State, kin: Kinematics):
-        """Compute the contacts of the chassis underside with the floor, the ledge top and edge.
+        """Compute the contacts of the body with the floor, the ledge top and the ledge edge.
 
-        The edge is the ledge's edge line (a robot driving off a ledge slides over the
-        edge on its belly once it has tipped far enough). Returns points (N, P, 3),
-        forces (N, P, 3), pen (N, P).
+        The body is :func:`body_points`; the edge is the ledge's edge line, three points
+        across the chassis width, pushed out of the chassis box through its nearest face (a
+        robot driving off a ledge slides over the edge on its belly once it has tipped far
+        enough). Returns points (N, P, 3), forces (N, P, 3), pen (N, P) and the part of
+        each point (P,) (index into :data:`PART_NAMES`).
         """
-        rel_b = self.chassis_points_b[None] - kin.r_c_b[:, None, :]
+        rel_b = self.body_points_b[None] - kin.r_c_b[:, None, :]
         points = st.x_c[:, None, :] + to_world(kin.rot, rel_b)
         ground = self.terrain.height_m(points[..., 0])
         pen = ground - points[..., 2]
-        up_b = kin.rot[:, :, 2]                                         # base z in world
         normal = np.broadcast_to(np.array([0.0, 0.0, 1.0]), points.shape)
         surface = np.ones(pen.shape, dtype=bool)
+        parts = self.body_part
+        area = self.body_point_area_m2(kin.rot)
         if self.terrain.has_ledge:
             t = self.terrain
             base_y = st.x_c[:, 1]
-            hy = self.chassis_half[1]
+            hx, hy = self.chassis_half
+            zb, zt = self.chassis_z_b, self.chassis_top_b
             ys = base_y[:, None] + np.array([-hy, 0.0, hy])[None, :]
             corner = np.stack([np.full_like(ys, t.ledge_edge_x_m), ys,
                                np.full_like(ys, t.ledge_height_m)], axis=-1)   # (N, 3, 3)
-            # corner points in the base frame, relative to the base CoM
+            # edge points in the base frame, relative to the base CoM
             rel = corner - st.x_c[:, None, :]
             c_b = to_base(kin.rot, rel) + kin.r_c_b[:, None, :]
-            inside = ((np.abs(c_b[..., 0]) <= self.chassis_half[0])
-                      & (np.abs(c_b[..., 1]) <= hy + 1e-9)
-                      & (c_b[..., 2] < self.chassis_z_b + self.robot.wheel_radius_m))
-            pen_c = np.where(inside, c_b[..., 2] - self.chassis_z_b, -1.0)
+            cx, cy, cz = c_b[..., 0], c_b[..., 1], c_b[..., 2]
+            inside = ((np.abs(cx) <= hx) & (np.abs(cy) <= hy + 1e-9) & (zb < cz) & (cz < zt))
+            # distance to each face, and the direction the face pushes the body (base)
+            dists = np.stack([cz - zb, zt - cz, hx - cx, hx + cx, hy - cy, hy + cy], axis=-1)
+            pushes = np.array([[0, 0, 1], [0, 0, -1], [-1, 0, 0], [1, 0, 0], [0, -1, 0],
+                               [0, 1, 0]], dtype=float)
+            face = np.argmin(dists, axis=-1)        # first minimum: the kernel's order
+            pen_c = np.where(inside, np.take_along_axis(dists, face[..., None], -1)[..., 0],
+                             -1.0)
+            normal_c = to_world(kin.rot, pushes[face])
             points = np.concatenate([points, corner], axis=1)
             pen = np.concatenate([pen, pen_c], axis=1)
-            normal = np.concatenate([normal, np.broadcast_to(up_b[:, None, :], corner.shape)],
-                                    axis=1)
+            normal = np.concatenate([normal, normal_c], axis=1)
             surface = np.concatenate([surface, np.zeros(pen_c.shape, dtype=bool)], axis=1)
+            parts = np.concatenate([parts, np.zeros(3, dtype=int)])
+            area = np.concatenate([area, np.zeros(pen_c.shape)], axis=1)
         if not (pen > 0.0).any():                  # the usual case: nothing touches
-            return points, np.zeros_like(points), pen
+            return points, np.zeros_like(points), pen, parts
         rel_w = points - st.x_c[:, None, :]
         omega_w = to_world(kin.rot, kin.omega_b)
         base_v = st.v_c - to_world(kin.rot, kin.r_c_dot_b)
         v_point = base_v[:, None, :] + _cross(omega_w[:, None, :], rel_w)
-        return points, self._contact_force(pen, v_point, normal, 'chassis', surface), pen
+        return (points, self._contact_force(pen, v_point, normal, 'chassis', surface, area),
+                pen, parts)
+
+    def part_force_n(self, force: np.ndarray, parts: np.ndarray) -> np.ndarray:
+        """Each body part's contact force [N], (N, len(PART_NAMES)): the sum of its points' |F|."""
+        mag = np.linalg.norm(force, axis=-1)
+        return np.stack([mag[:, parts == k].sum(axis=1) for k in range(len(PART_NAMES))],
+                        axis=1)
 
     # ----------------------------------------------------------------- derivatives
     def may_touch(self, st: State) -> bool:
@@ -505,9 +626,9 @@ class Dynamics:
         dp = tau
         if touch:
             point, force, _, rotor_torque, _ = self.contacts(st, kin)
-            c_point, c_force, _ = self.chassis_contacts(st, kin)
-            dv = dv + (force.sum(axis=1) + c_force.sum(axis=1)) / self.m_total_kg
-            dh = (_cross(point - st.x_c[:, None, :], force).sum(axis=1)
+            c_point, c_force, _, _ = self.chassis_contacts(st, kin)
+            dv = dv + (force.sum(axis=(1, 2)) + c_force.sum(axis=1)) / self.m_total_kg
+            dh = (_cross(point - st.x_c[:, None, None, :], force).sum(axis=(1, 2))
                   + _cross(c_point - st.x_c[:, None, :], c_force).sum(axis=1))
             dp = tau + rotor_torque
         omega_q = np.concatenate([kin.omega_b, np.zeros((st.n, 1))], axis=1)

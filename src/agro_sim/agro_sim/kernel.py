@@ -18,8 +18,9 @@ Packed arrays (column layouts below):
   delta_dot (prescribed by the servo, 8);
 - ``CMD`` (N, 9): wheel mode, wheel setpoints (4), steering targets (4);
 - ``BK`` (N, NBK): bookkeeping and the kinematics of the current state;
-- ``RP``: scalar parameters; ``SP`` (4, 3) steering axes, ``SIDE`` (4,), ``CHP`` (9, 3)
-  chassis sample points, ``BUMPS`` (B, 3).
+- ``RP``: scalar parameters; ``SP`` (4, 3) steering axes, ``SIDE`` (4,), ``CHP`` (P, 5)
+  body sample points (x, y, z in base_link, pad area or -1 for the chassis box's face
+  area, part index into PART_NAMES), ``BUMPS`` (B, 3).
 """
 from __future__ import annotations
 
@@ -51,15 +52,19 @@ XC, VC, Q, HW, P, WA, DL, DD = 0, 3, 6, 10, 13, 17, 21, 25
 NY, NINT = 29, 21
 # --- BK columns
 HOLD, AIR, REL, TD, CT, ATT, RATE, FIRST, PEAK, MAXPEN, INC, CHC, VIMU, ACC, OM, WS, ROT, FB, \
-    CLIPA = 0, 1, 2, 3, 4, 8, 10, 13, 14, 15, 16, 20, 21, 24, 27, 30, 34, 43, 46
-NBK = 47
+    CLIPA, WF, BF = 0, 1, 2, 3, 4, 8, 10, 13, 14, 15, 16, 20, 21, 24, 27, 30, 34, 43, 46, 47, 51
+NBK = 55
 # --- RP entries
 (R_MB, R_MW, R_MT, R_JB, R_CM, R_RW, R_JS, R_JD, R_IMU, R_TMAX, R_W0, R_SMIN, R_SMAX, R_SRATE,
  R_SACC, R_K, R_C, R_RAMP, R_MU, R_FD, R_KV, R_SG, R_LH, R_LX, R_HASL, R_REACH, R_TOP, R_PAD,
- R_PADP, R_CHA, R_CHZ, R_CHH, R_G, R_DT, R_NEWTON, R_CAP) = (
+ R_PADP, R_CHA, R_CHZ, R_CHH, R_G, R_DT, R_NEWTON, R_CAP, R_CHA2, R_CHA3, R_CHZT) = (
     0, 1, 2, 3, 6, 7, 8, 9, 10, 13, 14, 15, 16, 17, 18, 19, 20, 21, 22, 23, 24, 25, 26, 27, 28,
-    29, 30, 31, 32, 40, 41, 42, 44, 45, 46, 47)
-NRP = 48
+    29, 30, 31, 32, 40, 41, 42, 44, 45, 46, 47, 48, 49, 50)
+NRP = 51
+# --- body parts (CHP column 4) and the bookkeeping's peak forces
+PART_NAMES = ('chassis', 'tail_pillar', 'handle', 'steering_module')
+NPART = 4
+SIN120 = math.sqrt(3.0) / 2.0
 # --- GEO scratch (per robot): the mass geometry of the last steering seen
 G_D, G_DD, G_AX, G_RC, G_RCD, G_RHO, G_RHOD, G_J, G_HS, G_JI, G_OK = (
     0, 4, 8, 20, 23, 26, 38, 50, 59, 62, 71)
@@ -67,7 +72,8 @@ NGEO = 72
 # --- work (per robot scratch of _robot): geometry cache, RK4 stages, steering, rates, forces
 (W_G, W_Y0, W_YS, W_INC, W_K, W_D0, W_DD0, W_DL, W_DD, W_SACC, W_ROT, W_OM, W_WS, W_ACC,
  W_PENS) = (0, 72, 93, 114, 135, 156, 160, 164, 168, 172, 176, 185, 188, 192, 202)
-NWORK = 207
+NPENS = 13            # wheel penetrations (4), body flag, wheel forces (4), part forces (4)
+NWORK = W_PENS + NPENS
 MODE_VELOCITY_F = 1.0
 FASTMATH = False
 """No fast-math: measured no faster here, slower to compile, and it moves results off the
@@ -333,15 +339,18 @@ def _hyst(rate, RP):
 
 
 @njit(cache=True, fastmath=FASTMATH, error_model=ERRORS)
-def _normal_force(pen, vn, law, surface, RP):
-    """Return the normal force of one contact (Dynamics._contact_force): law 0 wheel, 1 chassis."""
+def _normal_force(pen, vn, law, surface, area, RP):
+    """Return the normal force of one contact (Dynamics._contact_force): law 0 wheel, 1 body.
+
+    ``area`` is a body point's share of the surface pressing into a pad.
+    """
     if pen <= 0.0:
         return 0.0
     if RP[R_PAD] > 0.5 and surface:
         rate = -vn
         if law == 1:
             sig, _ = _foam_stress(pen / RP[R_PADP], RP)
-            return max(sig * RP[R_CHA] * _hyst(rate, RP), 0.0)
+            return max(sig * area * _hyst(rate, RP), 0.0)
         kt = RP[R_K]
         x = pen
         for _ in range(int(RP[R_NEWTON])):
@@ -356,9 +365,9 @@ def _normal_force(pen, vn, law, surface, RP):
 
 
 @njit(cache=True, fastmath=FASTMATH, error_model=ERRORS)
-def _contact_force(pen, vpx, vpy, vpz, nx, ny, nz, law, surface, RP):
+def _contact_force(pen, vpx, vpy, vpz, nx, ny, nz, law, surface, area, RP):
     vn = vpx * nx + vpy * ny + vpz * nz
-    fn = _normal_force(pen, vn, law, surface, RP)
+    fn = _normal_force(pen, vn, law, surface, area, RP)
     tx, ty, tz = vpx - vn * nx, vpy - vn * ny, vpz - vn * nz
     speed = math.sqrt(tx * tx + ty * ty + tz * tz)
     coeff = min(RP[R_FD], RP[R_MU] * fn / max(speed, 1e-9))
@@ -366,12 +375,24 @@ def _contact_force(pen, vpx, vpy, vpz, nx, ny, nz, law, surface, RP):
 
 
 @njit(cache=True, fastmath=FASTMATH, error_model=ERRORS)
-def _contacts(y, ddot, g, rot, om, ws, RP, CHP, BUMPS, acc, pens):
-    """Compute the wheel and chassis contacts of state y.
+def _wheel_point(px, py, pz, nz, RP, BUMPS):
+    """Penetration of a rim point below the floor, the ledge top or a bump (along nz)."""
+    return (_height(px, RP, BUMPS) - pz) * nz
 
-    Writes the wheel penetrations to pens[0:4] and 'a chassis point touches' to pens[4],
+
+@njit(cache=True, fastmath=FASTMATH, error_model=ERRORS)
+def _contacts(y, ddot, g, rot, om, ws, RP, CHP, BUMPS, acc, pens):
+    """Compute the wheel and body contacts of state y.
+
+    Writes the wheel penetrations to pens[0:4], 'a body point touches' to pens[4], each
+    wheel's contact force magnitude to pens[5:9] and each body part's to pens[9:9 + NPART],
     and adds the contact force sum (acc[0:3]), its moment about the CoM (acc[3:6]) and the
     rotor torques (acc[6:10]).
+
+    A wheel is a disc: its rim's lowest point along the ground normal (or the ledge's edge
+    line when that is deeper) and two more rim points 120 deg either side of it, which
+    touch only when the disc lies (nearly) flat; flat, the lowest direction is the module's
+    rolling direction.
     """
     r = RP[R_RW]
     xcx, xcy, xcz = y[XC], y[XC + 1], y[XC + 2]
@@ -380,6 +401,8 @@ def _contacts(y, ddot, g, rot, om, ws, RP, CHP, BUMPS, acc, pens):
     omw0 = rot[0] * om[0] + rot[1] * om[1] + rot[2] * om[2]
     omw1 = rot[3] * om[0] + rot[4] * om[1] + rot[5] * om[2]
     omw2 = rot[6] * om[0] + rot[7] * om[1] + rot[8] * om[2]
+    for j in range(5, 9 + NPART):
+        pens[j] = 0.0
     for w in range(4):
         rbx, rby, rbz = g[G_RHO + 3 * w], g[G_RHO + 3 * w + 1], g[G_RHO + 3 * w + 2]
         cz = xcz + rot[6] * rbx + rot[7] * rby + rot[8] * rbz
@@ -400,11 +423,17 @@ def _contacts(y, ddot, g, rot, om, ws, RP, CHP, BUMPS, acc, pens):
         na = nx * ax + ny * ay + nz * az
         dx, dy, dz = -(nx - na * ax), -(ny - na * ay), -(nz - na * az)
         dn = math.sqrt(dx * dx + dy * dy + dz * dz)
-        ok = dn > 1e-6
-        if ok:
+        if dn > 1e-6:
             dx, dy, dz = dx / dn, dy / dn, dz / dn
+        else:
+            # lying flat: every rim point is as low; take the rolling direction
+            # (axle x z_base), which lies in the disc
+            fx_b, fy_b = aby, -abx      # (cos delta, sin delta, 0): the rolling direction
+            dx = rot[0] * fx_b + rot[1] * fy_b
+            dy = rot[3] * fx_b + rot[4] * fy_b
+            dz = rot[6] * fx_b + rot[7] * fy_b
         px, py, pz = cx + r * dx, cy + r * dy, cz + r * dz
-        pen = (_height(px, RP, BUMPS) - pz) * nz if ok else -1.0
+        pen = _wheel_point(px, py, pz, nz, RP, BUMPS)
         surface = True
         if has_ledge:
             if abs(ay) > 0.3:
@@ -419,10 +448,21 @@ def _contacts(y, ddot, g, rot, om, ws, RP, CHP, BUMPS, acc, pens):
                         dd = max(dist, 1e-9)
                         nx, ny, nz = ddx / dd, ddy / dd, ddz / dd
                         surface = False
-        pens[w] = pen
-        if pen <= 0.0:
+        # the two other rim points of the disc's tripod (120 deg either side)
+        ex, ey, ez = _cross(ax, ay, az, dx, dy, dz)
+        q1x = cx + r * (-0.5 * dx + SIN120 * ex)
+        q1y = cy + r * (-0.5 * dy + SIN120 * ey)
+        q1z = cz + r * (-0.5 * dz + SIN120 * ez)
+        q2x = cx + r * (-0.5 * dx - SIN120 * ex)
+        q2y = cy + r * (-0.5 * dy - SIN120 * ey)
+        q2z = cz + r * (-0.5 * dz - SIN120 * ez)
+        gz = 1.0 / nrm
+        pen1 = _wheel_point(q1x, q1y, q1z, gz, RP, BUMPS)
+        pen2 = _wheel_point(q2x, q2y, q2z, gz, RP, BUMPS)
+        pens[w] = max(pen, max(pen1, pen2))
+        if pens[w] <= 0.0:
             continue
-        # velocity of the tyre material at the contact point
+        # velocity of the wheel centre and the rotor's rate (world)
         swx, swy, swz = rot[2] * ddot[w], rot[5] * ddot[w], rot[8] * ddot[w]
         rwx = omw0 + swx + ws[w] * ax
         rwy = omw1 + swy + ws[w] * ay
@@ -434,14 +474,32 @@ def _contacts(y, ddot, g, rot, om, ws, RP, CHP, BUMPS, acc, pens):
         vcx = y[VC] + rot[0] * ox + rot[1] * oy + rot[2] * oz
         vcy = y[VC + 1] + rot[3] * ox + rot[4] * oy + rot[5] * oz
         vcz = y[VC + 2] + rot[6] * ox + rot[7] * oy + rot[8] * oz
-        lvx, lvy, lvz = px - cx, py - cy, pz - cz
-        qx, qy, qz = _cross(rwx, rwy, rwz, lvx, lvy, lvz)
-        fx, fy, fz = _contact_force(pen, vcx + qx, vcy + qy, vcz + qz, nx, ny, nz, 0,
-                                    surface, RP)
-        tx, ty, tz = _cross(lvx, lvy, lvz, fx, fy, fz)
-        acc[6 + w] += tx * ax + ty * ay + tz * az
-        _add_force(acc, fx, fy, fz, px - xcx, py - xcy, pz - xcz)
-    # the chassis underside
+        sfx = sfy = sfz = 0.0
+        for j in range(3):
+            if j == 0:
+                pj, qx_, qy_, qz_ = pen, px, py, pz
+                mx, my, mz, srf = nx, ny, nz, surface
+            elif j == 1:
+                pj, qx_, qy_, qz_ = pen1, q1x, q1y, q1z
+                mx, my, mz, srf = -slope / nrm, 0.0, gz, True
+            else:
+                pj, qx_, qy_, qz_ = pen2, q2x, q2y, q2z
+                mx, my, mz, srf = -slope / nrm, 0.0, gz, True
+            if pj <= 0.0:
+                continue
+            # velocity of the tyre material at the contact point
+            lvx, lvy, lvz = qx_ - cx, qy_ - cy, qz_ - cz
+            qx, qy, qz = _cross(rwx, rwy, rwz, lvx, lvy, lvz)
+            fx, fy, fz = _contact_force(pj, vcx + qx, vcy + qy, vcz + qz, mx, my, mz, 0,
+                                        srf, 0.0, RP)
+            tx, ty, tz = _cross(lvx, lvy, lvz, fx, fy, fz)
+            acc[6 + w] += tx * ax + ty * ay + tz * az
+            _add_force(acc, fx, fy, fz, qx_ - xcx, qy_ - xcy, qz_ - xcz)
+            sfx += fx
+            sfy += fy
+            sfz += fz
+        pens[5 + w] = math.sqrt(sfx * sfx + sfy * sfy + sfz * sfz)
+    # the body: chassis box, steering modules, tail pillar, handle (CHP rows)
     rcx, rcy, rcz = g[G_RC], g[G_RC + 1], g[G_RC + 2]
     rdx, rdy, rdz = g[G_RCD], g[G_RCD + 1], g[G_RCD + 2]
     bvx = y[VC] - (rot[0] * rdx + rot[1] * rdy + rot[2] * rdz)
@@ -450,10 +508,20 @@ def _contacts(y, ddot, g, rot, om, ws, RP, CHP, BUMPS, acc, pens):
     chassis = False
     npts = CHP.shape[0]
     nextra = 3 if has_ledge else 0
-    hxc, hyc, czb = RP[R_CHH], RP[R_CHH + 1], RP[R_CHZ]
+    hxc, hyc, czb, czt = RP[R_CHH], RP[R_CHH + 1], RP[R_CHZ], RP[R_CHZT]
+    # the pad area of a box point: a ninth of the face that looks most down
+    uxz, uyz, uzz = abs(rot[6]), abs(rot[7]), abs(rot[8])
+    if uzz >= uxz and uzz >= uyz:
+        box_area = RP[R_CHA]
+    elif uyz >= uxz:
+        box_area = RP[R_CHA2]
+    else:
+        box_area = RP[R_CHA3]
     for k in range(npts + nextra):
         nx, ny, nz = 0.0, 0.0, 1.0
         surface = True
+        part = 0
+        area = box_area
         if k < npts:
             ex, ey, ez = CHP[k, 0] - rcx, CHP[k, 1] - rcy, CHP[k, 2] - rcz
             pz = xcz + rot[6] * ex + rot[7] * ey + rot[8] * ez
@@ -464,25 +532,45 @@ def _contacts(y, ddot, g, rot, om, ws, RP, CHP, BUMPS, acc, pens):
             if pen <= 0.0:
                 continue
             py = xcy + rot[3] * ex + rot[4] * ey + rot[5] * ez
+            part = int(CHP[k, 4])
+            if CHP[k, 3] >= 0.0:
+                area = CHP[k, 3]
         else:
-            # the ledge's edge line under the chassis (three points across its width)
+            # the ledge's edge line inside the chassis box (three points across its
+            # width): pushed out through the nearest face
             px, py, pz = lx, xcy + (k - npts - 1) * hyc, lh
             ex, ey, ez = px - xcx, py - xcy, pz - xcz
             cbx = rot[0] * ex + rot[3] * ey + rot[6] * ez + rcx
             cby = rot[1] * ex + rot[4] * ey + rot[7] * ez + rcy
             cbz = rot[2] * ex + rot[5] * ey + rot[8] * ez + rcz
-            if not (abs(cbx) <= hxc and abs(cby) <= hyc + 1e-9 and cbz < czb + r):
+            if not (abs(cbx) <= hxc and abs(cby) <= hyc + 1e-9 and czb < cbz < czt):
                 continue
             pen = cbz - czb
+            nx, ny, nz = rot[2], rot[5], rot[8]
+            if czt - cbz < pen:
+                pen = czt - cbz
+                nx, ny, nz = -rot[2], -rot[5], -rot[8]
+            if hxc - cbx < pen:
+                pen = hxc - cbx
+                nx, ny, nz = -rot[0], -rot[3], -rot[6]
+            if hxc + cbx < pen:
+                pen = hxc + cbx
+                nx, ny, nz = rot[0], rot[3], rot[6]
+            if hyc - cby < pen:
+                pen = hyc - cby
+                nx, ny, nz = -rot[1], -rot[4], -rot[7]
+            if hyc + cby < pen:
+                pen = hyc + cby
+                nx, ny, nz = rot[1], rot[4], rot[7]
             if pen <= 0.0:
                 continue
-            nx, ny, nz = rot[2], rot[5], rot[8]
             surface = False
         chassis = True
         qx, qy, qz = _cross(omw0, omw1, omw2, px - xcx, py - xcy, pz - xcz)
         fx, fy, fz = _contact_force(pen, bvx + qx, bvy + qy, bvz + qz, nx, ny, nz, 1,
-                                    surface, RP)
+                                    surface, area, RP)
         _add_force(acc, fx, fy, fz, px - xcx, py - xcy, pz - xcz)
+        pens[9 + part] += math.sqrt(fx * fx + fy * fy + fz * fz)
     pens[4] = 1.0 if chassis else 0.0
 
 
@@ -514,7 +602,8 @@ def _rates(y, delta, ddot, touch, g, RP, SP, SIDE, CHP, BUMPS, rot, om, ws, acc,
     else:
         for w in range(4):
             pens[w] = -1.0
-        pens[4] = 0.0
+        for j in range(4, NPENS):
+            pens[j] = 0.0
 
 
 @njit(cache=True, fastmath=FASTMATH, error_model=ERRORS, inline='always')
@@ -588,7 +677,7 @@ def _robot(i, Y, CMD, BK, RP, SP, SIDE, CHP, BUMPS, step0, count, trace, work):
     om = work[W_OM:W_OM + 3]
     ws = work[W_WS:W_WS + 4]
     acc = work[W_ACC:W_ACC + 10]
-    pens = work[W_PENS:W_PENS + 5]
+    pens = work[W_PENS:W_PENS + NPENS]
     cmd = CMD[i]
     bk = BK[i]
     row = Y[i]
@@ -724,6 +813,10 @@ def _robot(i, Y, CMD, BK, RP, SP, SIDE, CHP, BUMPS, step0, count, trace, work):
             fg = math.sqrt(fgx * fgx + fgy * fgy + fgz * fgz) / gacc
             bk[PEAK] = max(bk[PEAK], fg)
             bk[MAXPEN] = max(bk[MAXPEN], maxpen)
+            for j in range(4):
+                bk[WF + j] = max(bk[WF + j], pens[5 + j])
+            for j in range(NPART):
+                bk[BF + j] = max(bk[BF + j], pens[9 + j])
         bk[CHC] = 1.0 if chassis else 0.0
 
 

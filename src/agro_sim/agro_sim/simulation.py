@@ -17,11 +17,12 @@ from typing import Optional, Sequence
 
 import numpy as np
 
+from agro_control.landing_outcome import REST_WINDOW_S, TRUE_REST_RATE_RAD_S, TRUE_REST_SPEED_M_S
 from agro_control.robot_model import RobotParams, STANDARD_GRAVITY_M_S2, WHEEL_NAMES
 from agro_control.rotations import euler_from_quat, quat_from_euler
 from agro_sim import kernel as K
 from agro_sim.dynamics import (ContactParams, Dynamics, Kinematics, MODE_TORQUE, PAD_NEWTON_STEPS,
-                               State, to_base, to_world)
+                               PART_NAMES, State, to_base, to_world)
 from agro_sim.scenarios import Scenario
 from agro_sim.terrain import PAD_STRAIN_CAP, PadParams, Terrain
 
@@ -39,6 +40,17 @@ class Touchdown:
     contact_time_s: tuple[float, float, float, float]   # NaN: that wheel never touched
     peak_accel_g: float
     max_penetration_m: float
+    peak_wheel_force_n: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 0.0)
+    """Each wheel's peak contact force since touchdown [N] (wheel order)."""
+    peak_part_force_n: tuple[float, ...] = (0.0,) * len(PART_NAMES)
+    """Each body part's peak contact force since touchdown [N] (order of PART_NAMES)."""
+
+    @property
+    def body_strike(self) -> Optional[tuple[str, float]]:
+        """The body part (not a tyre) that struck hardest and its peak force [N], or None."""
+        k = int(np.argmax(self.peak_part_force_n))
+        force = float(self.peak_part_force_n[k])
+        return (PART_NAMES[k], force) if force > 0.0 else None
 
     @property
     def first_wheel_name(self) -> str:
@@ -91,14 +103,16 @@ def kernel_params(dyn: Dynamics, dt_s: float) -> tuple[np.ndarray, ...]:
         rp[K.R_PADP:K.R_PADP + 8] = t.pad.as_array()
     else:
         rp[K.R_PADP:K.R_PADP + 8] = 1.0          # unused, but finite
-    rp[K.R_CHA], rp[K.R_CHZ] = dyn.chassis_point_area_m2, dyn.chassis_z_b
+    rp[K.R_CHA], rp[K.R_CHA2], rp[K.R_CHA3] = dyn.box_face_area_m2
+    rp[K.R_CHZ], rp[K.R_CHZT] = dyn.chassis_z_b, dyn.chassis_top_b
     rp[K.R_CHH:K.R_CHH + 2] = dyn.chassis_half
     rp[K.R_G], rp[K.R_DT] = -dyn.gravity_w[2], dt_s
     rp[K.R_NEWTON], rp[K.R_CAP] = PAD_NEWTON_STEPS, PAD_STRAIN_CAP
     bumps = np.asarray(t.bumps, dtype=float).reshape(-1, 3)
     return (rp, np.ascontiguousarray(dyn.steer_pos_b, dtype=float),
             np.ascontiguousarray(dyn.side, dtype=float),
-            np.ascontiguousarray(dyn.chassis_points_b, dtype=float), bumps)
+            np.ascontiguousarray(np.column_stack([dyn.body_points_b, dyn.body_area_m2,
+                                                  dyn.body_part]), dtype=float), bumps)
 
 
 class Simulation:
@@ -164,6 +178,41 @@ class Simulation:
         self._store_kin(kin)
         self._kernel_args = kernel_params(self.dyn, self.dt_s)
         self._no_trace = np.zeros((0, n, 10))
+        self._rest_since = np.full(n, np.nan)
+
+    # ----------------------------------------------------------------- rest
+    def at_rest(self) -> np.ndarray:
+        """(N,) the truth at rest now: the IMU point and the base nearly still.
+
+        Bounds :data:`agro_control.landing_outcome.TRUE_REST_SPEED_M_S` and
+        ``TRUE_REST_RATE_RAD_S``.
+        """
+        v = np.linalg.norm(self._bk[:, K.VIMU:K.VIMU + 3], axis=1)
+        w = np.linalg.norm(self._bk[:, K.OM:K.OM + 3], axis=1)
+        return (v < TRUE_REST_SPEED_M_S) & (w < TRUE_REST_RATE_RAD_S)
+
+    def note_rest(self) -> np.ndarray:
+        """Update and return (N,) since when each robot has been at rest [s] (NaN: moving).
+
+        Call it once per sample (the sim node's IMU period, the closed loop's).
+        """
+        rest = self.at_rest()
+        self._rest_since = np.where(rest, np.where(np.isnan(self._rest_since), self.time_s,
+                                                   self._rest_since), np.nan)
+        return self._rest_since.copy()
+
+    @property
+    def rest_since_s(self) -> np.ndarray:
+        """(N,) since when each robot has been at rest [s], as of the last :meth:`note_rest`."""
+        return self._rest_since.copy()
+
+    def landing_over(self, limit_s: float) -> np.ndarray:
+        """(N,) the landing is over: touched down and at rest for REST_WINDOW_S (see
+        :meth:`note_rest`), or ``limit_s`` after the first contact."""
+        td = self._bk[:, K.TD]
+        t = self.time_s + 1e-9
+        rested = np.isfinite(self._rest_since) & (t - self._rest_since >= REST_WINDOW_S)
+        return np.isfinite(td) & (rested | (t >= td + limit_s))
 
     @property
     def n(self) -> int:
@@ -221,6 +270,12 @@ class Simulation:
                            doc='(N,) index of the first wheel down (-1: not yet)')
     peak_accel_g = property(lambda self: self._col(K.PEAK).copy(),
                             doc='(N,) true peak specific force since touchdown [g]')
+    peak_wheel_force_n = property(lambda self: self._col(K.WF, 4).copy(),
+                                  doc='(N, 4) peak contact force of each wheel since '
+                                  'touchdown [N]')
+    peak_part_force_n = property(lambda self: self._col(K.BF, K.NPART).copy(),
+                                 doc='(N, parts) peak contact force of each body part '
+                                 '(PART_NAMES) since touchdown [N]')
     max_penetration_m = property(lambda self: self._col(K.MAXPEN).copy(),
                                  doc='(N,) deepest wheel penetration since touchdown [m]')
     in_contact = property(lambda self: self._col(K.INC, 4) > 0.5,
@@ -259,12 +314,9 @@ class Simulation:
                    q=q, h_w=zeros3.copy(), p=np.zeros((n, 4)), wheel_angle=np.zeros((n, 4)),
                    delta=delta, delta_dot=np.zeros((n, 4)))
         kin = dyn.kinematics(st)
-        # place the lowest rim point: height_m above the floor, or resting on the ground
-        centres = dyn.wheel_centres_w(st, kin)
-        axle_w = to_world(kin.rot, kin.axle_b)
-        down = -(np.array([0.0, 0.0, 1.0]) - axle_w[..., 2:3] * axle_w)
-        down /= np.linalg.norm(down, axis=-1, keepdims=True)
-        lowest = (centres + dyn.r_wheel_m * down)[..., 2].min(axis=1)
+        # place the lowest point of the robot (wheel discs and body): height_m above the
+        # floor, or resting on the ground
+        lowest = self.lowest_point_m(st, kin)
         base_x = np.array([s.start_x_m for s in sc])
         ground = dyn.terrain.height_m(base_x)
         sag = self._static_sag_m()
@@ -281,6 +333,19 @@ class Simulation:
         st.p = dyn.rotor_momenta(kin.axle_b, rate, speed)
         st.h_w = dyn.angular_momentum_w(st, rate, speed)
         return st
+
+    def lowest_point_m(self, st: State, kin: Kinematics) -> np.ndarray:
+        """Return the (N,) lowest world z of any wheel disc or body point of a state [m]."""
+        dyn = self.dyn
+        centres = dyn.wheel_centres_w(st, kin)
+        axle_w = to_world(kin.rot, kin.axle_b)
+        down = -(np.array([0.0, 0.0, 1.0]) - axle_w[..., 2:3] * axle_w)
+        norm = np.linalg.norm(down, axis=-1, keepdims=True)
+        down /= np.where(norm > 0.0, norm, 1.0)           # a flat disc: its centre plane
+        wheels = (centres + dyn.r_wheel_m * down)[..., 2].min(axis=1)
+        rel_b = dyn.body_points_b[None] - kin.r_c_b[:, None, :]
+        body = (st.x_c[:, None, :] + to_world(kin.rot, rel_b))[..., 2].min(axis=1)
+        return np.minimum(wheels, body)
 
     def _static_sag_m(self) -> float:
         """How far a wheel sinks at rest carrying a quarter of the weight [m]."""
@@ -380,9 +445,14 @@ class Simulation:
         t = self.time_s
         n = self.n
         chassis = np.zeros(n, dtype=bool)
+        wheel_f = np.zeros((n, 4))
+        part_f = np.zeros((n, len(PART_NAMES)))
         if self.dyn.may_touch(st):
-            _, _, pen, _, _ = self.dyn.contacts(st, kin)
-            chassis = (self.dyn.chassis_contacts(st, kin)[2] > 0.0).any(axis=1)
+            _, force, pen, _, _ = self.dyn.contacts(st, kin)
+            _, c_force, c_pen, parts = self.dyn.chassis_contacts(st, kin)
+            chassis = (c_pen > 0.0).any(axis=1)
+            wheel_f = self.dyn.wheel_force_n(force)
+            part_f = self.dyn.part_force_n(c_force, parts)
         else:
             pen = np.full((n, 4), -1.0)
         touching = pen > 0.0
@@ -414,6 +484,11 @@ class Simulation:
         bk[:, K.PEAK] = np.where(landed, np.maximum(bk[:, K.PEAK], f_g), bk[:, K.PEAK])
         bk[:, K.MAXPEN] = np.where(landed, np.maximum(bk[:, K.MAXPEN], pen.max(axis=1)),
                                    bk[:, K.MAXPEN])
+        bk[:, K.WF:K.WF + 4] = np.where(landed[:, None], np.maximum(bk[:, K.WF:K.WF + 4],
+                                                                    wheel_f), bk[:, K.WF:K.WF + 4])
+        bk[:, K.BF:K.BF + K.NPART] = np.where(
+            landed[:, None], np.maximum(bk[:, K.BF:K.BF + K.NPART], part_f),
+            bk[:, K.BF:K.BF + K.NPART])
         bk[:, K.INC:K.INC + 4] = touching
         bk[:, K.CHC] = chassis
 
@@ -442,7 +517,9 @@ class Simulation:
             angular_velocity_rad_s=tuple(float(v) for v in bk[K.RATE:K.RATE + 3]),
             first_wheel=int(bk[K.FIRST]),
             contact_time_s=tuple(float(v) for v in bk[K.CT:K.CT + 4]),
-            peak_accel_g=float(bk[K.PEAK]), max_penetration_m=float(bk[K.MAXPEN]))
+            peak_accel_g=float(bk[K.PEAK]), max_penetration_m=float(bk[K.MAXPEN]),
+            peak_wheel_force_n=tuple(float(v) for v in bk[K.WF:K.WF + 4]),
+            peak_part_force_n=tuple(float(v) for v in bk[K.BF:K.BF + K.NPART]))
 
     def total_angular_momentum_w(self) -> np.ndarray:
         """Angular momentum about the CoM recomputed from the rates (a check on h_w)."""

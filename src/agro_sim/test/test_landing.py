@@ -41,6 +41,18 @@ CASES = {
               (MODE_VELOCITY, np.full((1, 4), 1.5 / ROBOT.wheel_radius_m)), None),
     'pad drop': (dataclasses.replace(get_scenario('pad-drop'), hold_time_s=0.0,
                                      height_m=0.3), 450, None, None, None),
+    # the body: tail pillar and wheel tops (upside down), the wheel discs lying flat (on
+    # its side), the chassis box's side faces and the pillar on the pad
+    'upside down': (dataclasses.replace(get_scenario('flat-drop'), hold_time_s=0.0,
+                                        height_m=0.2, roll_rad=3.0, pitch_rad=0.2),
+                    600, None, None, None),
+    'on its side': (dataclasses.replace(get_scenario('flat-drop'), hold_time_s=0.0,
+                                        height_m=0.2, roll_rad=1.5707963267948966,
+                                        steering_rad=(0.0, 0.0, 0.0, 0.0)),
+                    500, None, (MODE_VELOCITY, np.zeros((1, 4))), None),
+    'upside down on the pad': (dataclasses.replace(get_scenario('pad-drop'), hold_time_s=0.0,
+                                                   height_m=0.2, roll_rad=2.0,
+                                                   pitch_rad=0.3), 500, None, None, None),
 }
 
 
@@ -61,7 +73,10 @@ def test_compiled_kernel_matches_the_numpy_reference(case):
         assert a.touchdown_time_s == b.touchdown_time_s
         assert a.peak_accel_g == pytest.approx(b.peak_accel_g, rel=1e-9)
         assert np.array_equal(np.isnan(a.contact_time_s), np.isnan(b.contact_time_s))
+        assert np.allclose(a.peak_wheel_force_n, b.peak_wheel_force_n, rtol=1e-7, atol=1e-6)
+        assert np.allclose(a.peak_part_force_n, b.peak_part_force_n, rtol=1e-7, atol=1e-6)
     assert np.array_equal(fast.in_contact, ref.in_contact)
+    assert np.array_equal(fast.chassis_contact, ref.chassis_contact)
     for x, y in zip(fast.imu_truth(), ref.imu_truth()):
         assert np.allclose(x, y, atol=1e-7)
 
