@@ -137,3 +137,32 @@ def test_a_clipped_imu_peak_is_flagged_and_the_true_peak_is_kept(throw):
     f = throw(scenario='pad-drop', controller=False).figures
     assert f['imu_clipped'] is True, f
     assert f['true_peak_accel_g'] > f['peak_accel_g'] > 8.0, f
+
+
+def test_paper_drop_runs_to_rest_and_says_it_ended_upright(throw):
+    """The run goes on until the robot is at rest; the figures say how it ended."""
+    r = throw(scenario='drop')
+    f = r.figures
+    assert f['outcome'] == 'upright', f
+    assert f['ready_s'] is not None and 0.0 < f['ready_s'] < 3.0, f
+    assert f['mode_sequence'][-1] == 'GROUND'
+    assert f['body_strike'] is None and f['body_strike_force_n'] is None, f
+    forces = f['peak_wheel_force_n']
+    assert len(forces) == 4 and min(forces) > 0.0, f
+    # the record reaches the rest: the last IMU samples are still
+    assert r.series.imu_t_s[-1] >= f['touchdown_time_s'] + f['ready_s']
+
+
+def test_upside_down_drop_ends_upside_down_with_the_tail_pillar_struck(throw):
+    """``agro throw --scenario drop --roll 175 --controller off``: it lands on its top."""
+    f = throw(scenario='drop', roll_deg=175.0, controller=False).figures
+    assert f['outcome'] == 'upside_down', f
+    assert f['body_strike'] == 'tail_pillar' and f['body_strike_force_n'] > 1000.0, f
+    assert f['first_wheel'] is None, f            # a body part touched first
+
+
+def test_side_drop_comes_to_rest_on_its_side(throw):
+    """``--roll 90`` (on its side) lands, settles and stays on its side."""
+    f = throw(scenario='drop', roll_deg=90.0, pitch_deg=0.0, controller=False).figures
+    assert f['outcome'] == 'side', f
+    assert f['mode_sequence'][-1] == 'GROUND', f

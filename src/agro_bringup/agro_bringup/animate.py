@@ -136,7 +136,7 @@ def track_from_messages(label: str, messages: Iterable[tuple[str, Any, int]],
 
 _FACES = ((0, 1, 3, 2), (4, 5, 7, 6), (0, 1, 5, 4), (2, 3, 7, 6), (0, 2, 6, 4), (1, 3, 7, 5))
 _COLOURS = {'chassis': '#3373cc', 'bracket': '#8c8c8c', 'wheel': '#222222',
-            'spoke': '#f29a1a'}
+            'spoke': '#f29a1a', 'pillar': '#4d4d4d', 'handle': '#b3b3b3'}
 
 
 def _polygons(shapes: Sequence[Shape]) -> tuple[list[np.ndarray], list[str]]:
@@ -291,7 +291,10 @@ def filmstrip(robot: RobotParams, tracks: Sequence[Track], path: str, *,
 BEFORE_RELEASE_S = 0.2
 """Shown before the release [s]."""
 AFTER_TOUCHDOWN_S = 0.4
-"""Shown after the last touchdown [s]."""
+"""Shown after the last touchdown at least [s] ..."""
+TO_REST_MAX_S = 5.0
+"""... and on to the end of the record (the run stops once the robot is at rest), at most
+this long after it [s] (the sim's ``rest_limit_s``)."""
 PICTURE_FRAMES_PER_S = 25.0
 """Frames per second of throw time in ``--animate`` (played at 10 fps: 2.5x slow motion)."""
 
@@ -311,11 +314,12 @@ def throw_window_s(tracks: Sequence[Track], touchdowns_s: Sequence[Optional[floa
     """Give the time range to draw on tracks counted from their release.
 
     The time range to draw on tracks counted from their release: a little before the
-    release to a little after the last touchdown (the tracks' end without one).
+    release to the end of the record, at rest (at most TO_REST_MAX_S after the last
+    touchdown; the tracks' end without one).
     """
     end = max(float(tr.t_s[-1]) for tr in tracks)
     falls = [td for td in touchdowns_s if td is not None]
-    t_to = min(end, max(falls) + AFTER_TOUCHDOWN_S) if falls else end
+    t_to = min(end, max(falls) + max(AFTER_TOUCHDOWN_S, TO_REST_MAX_S)) if falls else end
     t_from = max(-BEFORE_RELEASE_S, min(float(tr.t_s[0]) for tr in tracks))
     if t_to <= t_from:
         raise AnimationError('nothing to draw: the recording ends before the release')
@@ -345,7 +349,7 @@ def throw_pictures(robot: RobotParams, runs: Sequence[tuple[Track, Optional[floa
         known = [f for f in falls if f is not None]
         fall = max(known) if known else t_to
         instants = [0.0, fall / 3.0, 2.0 * fall / 3.0, fall,
-                    min(fall + 0.5 * AFTER_TOUCHDOWN_S, t_to)]
+                    min(fall + 0.5 * AFTER_TOUCHDOWN_S, t_to), t_to]     # the last: at rest
         filmstrip(robot, tracks, strip, instants_s=instants)
         out.append(f'filmstrip: {os.path.abspath(strip)}')
     return out

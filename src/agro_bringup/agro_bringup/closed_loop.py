@@ -26,6 +26,7 @@ import numpy as np
 
 from agro_bringup.metrics import ThrowSeries, compute_figures
 from agro_control.batch_control import BatchFreefallController
+from agro_control.landing_outcome import survived
 from agro_control.ground_drive import GroundDrive, GroundDriveConfig, ModeCommander
 from agro_control.batch_mode_machine import FAULT, FREEFALL, GROUND, LANDING, BatchModeMachine
 from agro_control.min_time_law import MinTimeController
@@ -35,9 +36,12 @@ from agro_control.robot_model import RobotParams
 from agro_sim.dynamics import ContactParams
 from agro_sim.imu_model import ImuModel, ImuNoise
 from agro_sim.scenarios import Scenario
+from agro_sim.sim_params import PARAMS as SIM_PARAMS
 from agro_sim.simulation import Simulation
 
 MODE_NAMES = {int(s): s.name for s in ModeState}
+REST_LIMIT_S = float(SIM_PARAMS['rest_limit_s'].default)
+"""The sim node's ``rest_limit_s`` default, when ``sim`` lacks it."""
 OPERATOR_RATE_HZ = 20.0
 """/cmd_vel rate of ``agro throw``'s operator (sim time)."""
 LOOP_LAWS = ('pd', 'min-time')
@@ -77,7 +81,11 @@ def _touchdown_dict(sim: Simulation, i: int) -> Optional[dict[str, Any]]:
             'angular_velocity_rad_s': list(td.angular_velocity_rad_s),
             'first_wheel': td.first_wheel, 'first_wheel_name': td.first_wheel_name,
             'contact_time_s': list(td.contact_time_s), 'contact_spread_s': td.contact_spread_s,
-            'peak_accel_g': td.peak_accel_g, 'max_penetration_m': td.max_penetration_m}
+            'peak_accel_g': td.peak_accel_g, 'max_penetration_m': td.max_penetration_m,
+            'peak_wheel_force_n': list(td.peak_wheel_force_n),
+            'body_strike': td.body_strike[0] if td.body_strike else None,
+            'body_strike_force_n': td.body_strike[1] if td.body_strike else 0.0,
+            'rest_time_s': float(sim.rest_since_s[i])}
 
 
 class _Series:
@@ -270,7 +278,10 @@ def run_batch(cfg: LoopConfig, scenarios: Sequence[Scenario]) -> list[dict[str, 
         sim.set_wheel_command(wheel_mode, setpoint)
         sim.set_steering_command(steering_cmd)
         landed = np.isfinite(sim.touchdown_time_s)
-        done |= landed & (t + 0.5 * period_s >= sim.touchdown_time_s + cfg.after_touchdown_s)
+        sim.note_rest()
+        # the sim node's /sim/touchdown: once at rest (or its rest_limit_s after contact)
+        done |= (landed & (t + 0.5 * period_s >= sim.touchdown_time_s + cfg.after_touchdown_s)
+                 & sim.landing_over(float(p.get('rest_limit_s', REST_LIMIT_S))))
         done |= t >= cfg.max_sim_time_s
     out = []
     for i in range(n):
@@ -281,9 +292,19 @@ def run_batch(cfg: LoopConfig, scenarios: Sequence[Scenario]) -> list[dict[str, 
     return out
 
 
-def success(figs: Mapping[str, Any], *, max_angle_deg: float = 10.0,
-            max_spread_s: float = 0.05) -> bool:
-    """Return the envelope's verdict.
+def success(figs: Mapping[str, Any], *, rated_force_n: float) -> bool:
+    """Return the envelope's verdict: it survived (:func:`agro_control.landing_outcome.survived`).
+
+    Upright at rest, no body part struck, every wheel's peak force below
+    ``rated_force_n`` (robot.wheel_rated_force_n).
+    """
+    return survived(figs.get('outcome'), figs.get('body_strike_force_n'),
+                    figs.get('peak_wheel_force_n'), rated_force_n)
+
+
+def landed_level(figs: Mapping[str, Any], *, max_angle_deg: float = 10.0,
+                 max_spread_s: float = 0.05) -> bool:
+    """Return the tilt figure the envelope judged by before survival.
 
     At first contact |roll| and |pitch| within ``max_angle_deg`` and all four wheels
     down within ``max_spread_s`` (the simulator's ground truth).

@@ -30,6 +30,7 @@ import dataclasses
 import math
 from typing import Any, Iterable, Mapping, Optional
 
+from agro_control.landing_outcome import classify_outcome, imu_at_rest, ready_time_s
 from agro_control.robot_model import STANDARD_GRAVITY_M_S2, WHEEL_NAMES
 from agro_control.topic_names import (ATTITUDE_STATE_TOPIC, IMU_TOPIC, MODE_TOPIC,
                                       SIM_TOUCHDOWN_TOPIC, WHEEL_COMMAND_TOPIC,
@@ -95,7 +96,8 @@ FIGURE_KEYS: tuple[str, ...] = (
     'level_still_time_s', 'peak_accel_g', 'first_wheel', 'wheel_contact_spread_s',
     'peak_wheel_torque_nm', 'peak_wheel_speed_rad_s',
     'torque_saturated_s', 'detection_delay_s', 'mode_sequence', 'imu_clipped',
-    'true_peak_accel_g',
+    'true_peak_accel_g', 'outcome', 'ready_s', 'body_strike', 'body_strike_force_n',
+    'peak_wheel_force_n',
 )
 """The keys of :func:`compute_figures` (and of ``agro throw --json``), in print order."""
 
@@ -118,6 +120,11 @@ FIGURE_LABELS: dict[str, tuple[str, str]] = {
     'mode_sequence': ('modes entered', ''),
     'imu_clipped': ('IMU clipped at touchdown (peak is a lower bound)', ''),
     'true_peak_accel_g': ('true peak acceleration (simulator)', 'g'),
+    'outcome': ('outcome at the end (upright, side, upside_down, moving)', ''),
+    'ready_s': ('touchdown to GROUND and at rest', 's'),
+    'body_strike': ('body part struck, not a tyre (simulator)', ''),
+    'body_strike_force_n': ('its peak force (simulator)', 'N'),
+    'peak_wheel_force_n': ('peak force per wheel FR FL RL RR (simulator)', 'N'),
 }
 """Human-readable label and unit of each figure."""
 
@@ -162,7 +169,8 @@ class ThrowSeries:
     """The simulator's /sim/touchdown ground truth (keys: release_time_s,
     touchdown_time_s, roll_rad, pitch_rad, angular_velocity_rad_s, first_wheel,
     first_wheel_name, contact_time_s, contact_spread_s, peak_accel_g,
-    max_penetration_m), or None (robot bags)."""
+    max_penetration_m, and from the run-to-rest on: peak_wheel_force_n, body_strike,
+    body_strike_force_n, rest_time_s), or None (robot bags)."""
 
     @property
     def roll_pitch_rad(self) -> np.ndarray:
@@ -288,6 +296,12 @@ class SeriesBuilder:
                 'peak_accel_g': float(msg.peak_accel_g),
                 'max_penetration_m': float(msg.max_penetration),
             }
+            if hasattr(msg, 'peak_wheel_force'):          # bags from before they existed
+                self._touchdown.update({
+                    'peak_wheel_force_n': [float(v) for v in msg.peak_wheel_force],
+                    'body_strike': str(msg.body_strike) or None,
+                    'body_strike_force_n': float(msg.body_strike_force),
+                    'rest_time_s': float(msg.rest_time)})
 
     def drop_before(self, t_s: float) -> None:
         """Forget the samples older than ``t_s``.
@@ -580,7 +594,11 @@ def compute_figures(series: ThrowSeries, *, release_threshold_g: float = 0.3,
     torques);
     ``peak_wheel_speed_rad_s`` the largest measured |wheel speed|; ``torque_saturated_s``
     the time the attitude controller reported saturation; ``mode_sequence`` the states
-    entered, in order, repeats collapsed.
+    entered, in order, repeats collapsed. ``outcome`` (from the IMU's final orientation and
+    whether it reads at rest) and ``ready_s`` (touchdown to GROUND and at rest, from the
+    IMU and the mode sequence) are :mod:`agro_control.landing_outcome`'s; ``body_strike``,
+    ``body_strike_force_n`` and ``peak_wheel_force_n`` (wheel order) are the simulator's
+    truth (None from a robot's bag).
     """
     figs: dict[str, Any] = dict.fromkeys(FIGURE_KEYS)
     t = series.imu_t_s
@@ -648,6 +666,18 @@ def compute_figures(series: ThrowSeries, *, release_threshold_g: float = 0.3,
             _durations(series.att_t_s)[series.att_saturated].sum())
     if td is not None and td.get('peak_accel_g') is not None:
         figs['true_peak_accel_g'] = float(td['peak_accel_g'])
+    if len(t):
+        figs['outcome'] = classify_outcome(
+            series.imu_quat_xyzw[-1], imu_at_rest(t, series.imu_gyro_rad_s,
+                                                  series.imu_accel_m_s2))
+        if figs['touchdown_time_s'] is not None:
+            figs['ready_s'] = ready_time_s(t, series.imu_gyro_rad_s, series.imu_accel_m_s2,
+                                           series.modes, figs['touchdown_time_s'])
+    if td is not None and td.get('peak_wheel_force_n') is not None:
+        figs['peak_wheel_force_n'] = [float(v) for v in td['peak_wheel_force_n']]
+        figs['body_strike'] = td.get('body_strike') or None
+        figs['body_strike_force_n'] = (float(td.get('body_strike_force_n') or 0.0)
+                                       if figs['body_strike'] else None)
     return figs
 
 
@@ -675,6 +705,8 @@ def _format_value(value: Any) -> str:
     if value is None:
         return '-'
     if isinstance(value, (list, tuple)):
+        if value and all(isinstance(v, float) for v in value):     # per wheel
+            return ' '.join(f'{v:.0f}' for v in value)
         return ' > '.join(str(v) for v in value) if value else '-'
     if isinstance(value, float):
         return f'{value:.3f}'

@@ -31,8 +31,9 @@ SIGNAL_COLOURS = ('tab:blue', 'tab:orange', 'tab:green', 'tab:red')
 
 MARGIN_BEFORE_S = 0.1
 """Time shown before release [s]."""
-MARGIN_AFTER_S = 0.3
-"""Time shown after the last touchdown [s]."""
+TO_REST_MAX_S = 5.0
+"""Time shown after the last touchdown: on to the end of the record (the run stops once the
+robot is at rest), at most this long [s] (the sim's ``rest_limit_s``)."""
 
 FIGURE_SIZE_IN = (9.0, 14.0)
 TITLE_FONT_PT = 12.0
@@ -100,7 +101,7 @@ def draw_throw(runs: dict[str, ThrowSeries], *, title: Optional[str] = None,
         t0 = float(s.imu_t_s[ev.release_index if ev.release_index is not None else 0])
         t = s.imu_t_s - t0
         t_max = max(t_max, float(t[-1]) if ev.touchdown_index is None
-                    else float(t[ev.touchdown_index]) + MARGIN_AFTER_S)
+                    else min(float(t[-1]), float(t[ev.touchdown_index]) + TO_REST_MAX_S))
         rp_deg = np.degrees(s.roll_pitch_rad)
         rates_deg_s = np.degrees(s.imu_gyro_rad_s)
         suffix = f' ({label})' if len(runs) > 1 else ''

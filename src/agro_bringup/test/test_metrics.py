@@ -19,7 +19,8 @@ def test_keys_are_exactly_the_documented_ones(synthetic_throw):
         'level_still_time_s', 'peak_accel_g', 'first_wheel', 'wheel_contact_spread_s',
         'peak_wheel_torque_nm',
         'peak_wheel_speed_rad_s', 'torque_saturated_s', 'detection_delay_s',
-        'mode_sequence', 'imu_clipped', 'true_peak_accel_g'}
+        'mode_sequence', 'imu_clipped', 'true_peak_accel_g', 'outcome', 'ready_s',
+        'body_strike', 'body_strike_force_n', 'peak_wheel_force_n'}
 
 
 def test_a_saturated_accelerometer_is_flagged_and_the_true_peak_kept():
@@ -255,3 +256,27 @@ def test_held_to_end_is_the_first_index_of_the_last_run():
     assert metrics.held_to_end([True, True]) == 0
     assert metrics.held_to_end([True, False]) is None
     assert metrics.held_to_end([]) is None
+
+
+def test_outcome_and_ready_time_from_the_imu_and_modes_forces_from_the_truth(synthetic_throw):
+    """At rest on its wheels after the impact: upright, ready when GROUND and still.
+
+    The body strike and the wheel forces are the simulator's (/sim/touchdown); a robot's
+    bag has none, and still gets its outcome.
+    """
+    throw = synthetic_throw(controlled=True)
+    td = next(m for topic, m, _ in throw.messages if topic == '/sim/touchdown')
+    td.peak_wheel_force = [900.0, 1100.0, 1500.0, 700.0]
+    td.body_strike, td.body_strike_force = 'chassis', 420.0
+    figs = _figures(throw)
+    assert figs['outcome'] == 'upright'
+    ground = [t for t, name in metrics.series_from_messages(throw.messages).modes
+              if name == 'GROUND' and t > figs['touchdown_time_s']][0]
+    # GROUND comes after the IMU is still again: ready from then
+    assert figs['ready_s'] == pytest.approx(ground - figs['touchdown_time_s'], abs=1e-6)
+    assert figs['peak_wheel_force_n'] == [900.0, 1100.0, 1500.0, 700.0]
+    assert figs['body_strike'] == 'chassis' and figs['body_strike_force_n'] == 420.0
+    robot = synthetic_throw(controlled=True, with_touchdown_event=False)
+    figs = _figures(robot)
+    assert figs['outcome'] == 'upright' and figs['ready_s'] is not None
+    assert figs['peak_wheel_force_n'] is None and figs['body_strike'] is None

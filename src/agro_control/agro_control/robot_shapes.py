@@ -3,17 +3,18 @@
 For 3D views and animations.
 
 One function, :func:`robot_shapes`, places the chassis, the four steering brackets, the
-four wheels and a spoke on each wheel (so that wheel spin shows) from a base pose, the
+four wheels and a spoke on each wheel (so that wheel spin shows), the tail pillar and the
+carry handle from a base pose, the
 steering angles and the wheel spin angles. The simulator draws its ground truth with it,
 the attitude controller what it believes (orientation from the IMU, position unknown),
 and ``agro throw --animate`` the recorded throw. Dimensions come from the robot parameters;
-the only display-only figures (chassis height, wheel width) are keyword arguments.
+the only display-only figure (the wheel width) is a keyword argument.
 """
 from __future__ import annotations
 
 import dataclasses
 import math
-from typing import Sequence
+from typing import Optional, Sequence
 
 import numpy as np
 
@@ -29,8 +30,9 @@ class Shape:
     ``size_m`` = diameter, diameter, length; its axis along local z.
 
     :param kind: ``'box'`` or ``'cylinder'``.
-    :param part: ``'chassis'``, ``'bracket'``, ``'wheel'`` or ``'spoke'``.
-    :param wheel: index in WHEEL_NAMES, or -1 for the chassis.
+    :param part: ``'chassis'``, ``'bracket'``, ``'wheel'``, ``'spoke'``, ``'pillar'`` or
+        ``'handle'``.
+    :param wheel: index in WHEEL_NAMES, or -1 for the chassis, pillar and handle.
     """
 
     name: str
@@ -55,14 +57,16 @@ def _about(axis: str, angle_rad: float) -> np.ndarray:
 
 def robot_shapes(robot: RobotParams, position_m: Sequence[float], quat_xyzw: Sequence[float],
                  steering_rad: Sequence[float], wheel_angle_rad: Sequence[float], *,
-                 chassis_height_m: float = 0.10, wheel_width_m: float = 0.06) -> list[Shape]:
-    """Return the chassis, brackets, wheels and spokes for one robot pose.
+                 chassis_height_m: Optional[float] = None,
+                 wheel_width_m: float = 0.06) -> list[Shape]:
+    """Return the chassis, brackets, wheels, spokes, tail pillar and handle for one pose.
 
     :param position_m: base_link origin in the world [m].
     :param quat_xyzw: base_link orientation in the world (x, y, z, w).
     :param steering_rad: the four steering angles (wheel order of WHEEL_NAMES) [rad].
     :param wheel_angle_rad: the four wheel spin angles (drive-forward positive) [rad].
-    :param chassis_height_m, wheel_width_m: display only.
+    :param chassis_height_m: None: the collision box's (chassis_bottom_m + chassis_top_m).
+    :param wheel_width_m: display only.
     """
     x_b = np.asarray(position_m, dtype=float)
     q_b = np.asarray(quat_xyzw, dtype=float)
@@ -73,6 +77,8 @@ def robot_shapes(robot: RobotParams, position_m: Sequence[float], quat_xyzw: Seq
         raise ValueError('robot_shapes needs a 3-vector, a quaternion and four angles twice')
     half = np.asarray(robot.chassis_half_size_m, dtype=float)
     bottom = robot.chassis_bottom_m
+    if chassis_height_m is None:
+        chassis_height_m = bottom + robot.chassis_top_m
     chassis_centre_b = np.array([0.0, 0.0, -bottom + 0.5 * chassis_height_m])
     shapes = [Shape('chassis', 'box', 'chassis', -1, x_b + rotate(q_b, chassis_centre_b), q_b,
                     np.array([2 * half[0], 2 * half[1], chassis_height_m]))]
@@ -98,6 +104,16 @@ def robot_shapes(robot: RobotParams, position_m: Sequence[float], quat_xyzw: Seq
         shapes.append(Shape(f'{name}_spoke', 'box', 'spoke', i,
                             centre_w + rotate(q_b, side * 0.5 * wheel_width_m * axle_b),
                             q_spoke, np.array([1.8 * r, 0.01, 0.02])))
+    # on top: the tail pillar (from the chassis top) and the carry handle's bar
+    px, py = robot.tail_pillar_position_m
+    top, z0 = robot.tail_pillar_top_m, robot.chassis_top_m
+    shapes.append(Shape('tail_pillar', 'box', 'pillar', -1,
+                        x_b + rotate(q_b, np.array([px, py, 0.5 * (top + z0)])), q_b,
+                        np.array([2 * robot.tail_pillar_half_size_m] * 2 + [top - z0])))
+    bar = 0.02
+    shapes.append(Shape('handle', 'box', 'handle', -1,
+                        x_b + rotate(q_b, np.array([0.0, 0.0, robot.handle_top_m - 0.5 * bar])),
+                        q_b, np.array([2 * robot.handle_half_length_m, bar, bar])))
     return shapes
 
 

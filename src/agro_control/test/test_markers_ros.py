@@ -12,7 +12,7 @@ def test_marker_array_poses_every_shape(params):
     shapes = robot_shapes(params, [1.0, 2.0, 0.5], quat_from_euler(0.1, -0.2, 0.3),
                           np.radians([45, -45, 45, -45]), np.zeros(4))
     msg = robot_marker_array(shapes, Time(sec=3), 'odom', 'sim')
-    assert len(msg.markers) == len(shapes) == 1 + 4 * 3
+    assert len(msg.markers) == len(shapes) == 1 + 4 * 3 + 2     # and tail pillar, handle
     assert [m.id for m in msg.markers] == list(range(len(shapes)))
     chassis = msg.markers[0]
     assert chassis.type == Marker.CUBE and chassis.header.frame_id == 'odom'

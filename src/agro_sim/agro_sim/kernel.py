@@ -793,7 +793,7 @@ def _robot(i, Y, CMD, BK, RP, SP, SIDE, CHP, BUMPS, step0, count, trace, work):
             bk[ATT + 1] = math.asin(min(1.0, max(-1.0, 2 * (q_old3 * q_old1
                                                              - q_old2 * q_old0))))
             bk[RATE], bk[RATE + 1], bk[RATE + 2] = om_old0, om_old1, om_old2
-            best = 0
+            best = -1          # -1: a body part touched first, no wheel
             bestv = -np.inf
             for w in range(4):
                 v = pens[w] if pens[w] > 0.0 else -np.inf

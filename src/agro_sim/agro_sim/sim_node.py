@@ -602,6 +602,7 @@ class SimNode(Node):
         if self.sample_count % self.joint_every == 0:
             self._publish_joints(stamp)
         self._publish_odom(stamp)
+        sim.note_rest()
         if not self.touchdown_published and math.isfinite(sim.touchdown_time_s[0]):
             self._publish_touchdown()
 
@@ -659,7 +660,7 @@ class SimNode(Node):
 
     def _publish_touchdown(self) -> None:
         td = self.sim.touchdown()
-        if td is None or self.sim.time_s < td.touchdown_time_s + 0.5:
+        if td is None or not self.sim.landing_over(self.params['rest_limit_s'])[0]:
             return
         t0 = self.t0_ns * 1e-9
         msg = Touchdown()
@@ -669,19 +670,25 @@ class SimNode(Node):
         msg.roll, msg.pitch = td.roll_rad, td.pitch_rad
         msg.angular_velocity.x, msg.angular_velocity.y, msg.angular_velocity.z = \
             td.angular_velocity_rad_s
-        msg.first_wheel = td.first_wheel
+        msg.first_wheel = td.first_wheel if td.first_wheel >= 0 else 255
         msg.first_wheel_name = td.first_wheel_name
         msg.contact_time = [t0 + t for t in td.contact_time_s]
         msg.contact_spread = td.contact_spread_s
         msg.peak_accel_g = td.peak_accel_g
         msg.max_penetration = td.max_penetration_m
+        msg.peak_wheel_force = list(td.peak_wheel_force_n)
+        strike = td.body_strike
+        msg.body_strike = strike[0] if strike else ''
+        msg.body_strike_force = strike[1] if strike else 0.0
+        rest = self.sim.rest_since_s[0]
+        msg.rest_time = t0 + rest if math.isfinite(rest) else math.nan
         self.pub_touchdown.publish(msg)
         self.touchdown_published = True
         self.get_logger().info(
             f'touchdown at {msg.touchdown_time:.3f} s '
             f'({td.touchdown_time_s - td.release_time_s:.3f} s after release): '
             f'roll {math.degrees(td.roll_rad):.2f} deg, pitch {math.degrees(td.pitch_rad):.2f} '
-            f'deg, first wheel {td.first_wheel_name}')
+            f"deg, first wheel {td.first_wheel_name or 'none (' + str(msg.body_strike) + ')'}")
 
 
 def main(args=None) -> None:

@@ -32,6 +32,9 @@ PARAMS: dict[str, Param] = {
     'mode_timeout_s': Param(1.0, 'the actuator gate: a /mode older than this (sim time) '
                             'is stale; the mode manager republishes at 20 Hz', 's', 0.01, 10.0),
     'seed': Param(0, 'random seed of the IMU noise', '', 0, 2 ** 31 - 1),
+    'rest_limit_s': Param(5.0, '/sim/touchdown reports a landing once the robot has been at '
+                          'rest for 0.2 s, or this long after the first contact', 's', 0.5,
+                          60.0),
     'imu_frame_id': Param('imu_link', "frame_id of /imu/data (the UM7 driver's)",
                           nonempty=True),
     'imu.noise': Param(True, 'add IMU noise and bias'),

@@ -36,7 +36,7 @@ class Touchdown:
     roll_rad: float
     pitch_rad: float
     angular_velocity_rad_s: tuple[float, float, float]
-    first_wheel: int
+    first_wheel: int                                    # -1: a body part touched first
     contact_time_s: tuple[float, float, float, float]   # NaN: that wheel never touched
     peak_accel_g: float
     max_penetration_m: float
@@ -54,8 +54,8 @@ class Touchdown:
 
     @property
     def first_wheel_name(self) -> str:
-        """Name of the first wheel to touch."""
-        return WHEEL_NAMES[self.first_wheel]
+        """Name of the first wheel to touch ('' when a body part touched first)."""
+        return WHEEL_NAMES[self.first_wheel] if 0 <= self.first_wheel < 4 else ''
 
     @property
     def contact_spread_s(self) -> float:
@@ -267,7 +267,8 @@ class Simulation:
     touch_rate = property(lambda self: self._col(K.RATE, 3).copy(),
                           doc='(N, 3) body rate just before touchdown [rad/s]')
     first_wheel = property(lambda self: self._col(K.FIRST).astype(int),
-                           doc='(N,) index of the first wheel down (-1: not yet)')
+                           doc='(N,) index of the first wheel down (-1: not yet, or a body part '
+                           'touched first)')
     peak_accel_g = property(lambda self: self._col(K.PEAK).copy(),
                             doc='(N,) true peak specific force since touchdown [g]')
     peak_wheel_force_n = property(lambda self: self._col(K.WF, 4).copy(),
@@ -474,8 +475,9 @@ class Simulation:
                                               bk[:, K.ATT:K.ATT + 2])
             bk[:, K.RATE:K.RATE + 3] = np.where(new_td[:, None], before[1],
                                                 bk[:, K.RATE:K.RATE + 3])
-            bk[:, K.FIRST] = np.where(new_td, np.argmax(np.where(touching, pen, -np.inf),
-                                                        axis=1), bk[:, K.FIRST])
+            first = np.where(touching.any(axis=1),
+                             np.argmax(np.where(touching, pen, -np.inf), axis=1), -1)
+            bk[:, K.FIRST] = np.where(new_td, first, bk[:, K.FIRST])
         landed = np.isfinite(bk[:, K.TD])
         ct = bk[:, K.CT:K.CT + 4]
         bk[:, K.CT:K.CT + 4] = np.where(landed[:, None] & touching & np.isnan(ct), t, ct)

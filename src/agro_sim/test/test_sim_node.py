@@ -215,6 +215,10 @@ def test_uncontrolled_drop_reports_its_touchdown(ctx):
         assert np.degrees(td.roll) == pytest.approx(16.0, abs=0.05)
         assert td.first_wheel_name in WHEEL_NAMES
         assert td.peak_accel_g > 2.0
+        # reported once the landing is over: at rest, or rest_limit_s after the contact
+        assert min(td.peak_wheel_force) > 0.0 and td.body_strike == ''
+        assert td.body_strike_force == 0.0
+        assert sim.sim.time_s >= td.touchdown_time - td.release_time + 0.2
     finally:
         close(ex, sim, probe)
 
