@@ -210,7 +210,7 @@ def scenario_of(cell: dict[str, Any]):
 
 def run_chunk(setting: Setting, chunk: Chunk) -> list[dict[str, Any]]:
     """Run one chunk; each cell comes back with its inputs, figures and ``success``."""
-    from agro_bringup.closed_loop import LoopConfig, run_batch, success
+    from agro_bringup.closed_loop import LoopConfig, landed_level, run_batch, success
     from agro_control.robot_model import RobotParams
     nominal = RobotParams.from_mapping(setting.robot)
     plant = RobotParams.from_mapping({**setting.robot, **dict(chunk.robot_overrides)})
@@ -237,8 +237,9 @@ def run_chunk(setting: Setting, chunk: Chunk) -> list[dict[str, Any]]:
             float(np.linalg.norm(td['angular_velocity_rad_s'])) if td else None)
         row['four_wheels_within_30ms'] = bool(spread is not None and math.isfinite(spread)
                                               and spread <= FOUR_WHEELS_S)
-        row['success'] = success(figs, max_angle_deg=setting.success_angle_deg,
-                                 max_spread_s=setting.success_spread_s)
+        row['landed_level'] = landed_level(figs, max_angle_deg=setting.success_angle_deg,
+                                           max_spread_s=setting.success_spread_s)
+        row['success'] = success(figs, rated_force_n=plant.wheel_rated_force_n)
         out.append(_clean(row))
     return out
 
@@ -649,7 +650,7 @@ def summarise_tumble(cells: list[dict[str, Any]]) -> list[dict[str, Any]]:
 
 
 def safe_speeds(cells: list[dict[str, Any]]) -> dict[str, dict[str, Any]]:
-    """Find the speeds that landed on four wheels within the success angle.
+    """Find the speeds that survive (``success``: upright, unhurt).
 
     For each law and ledge height: those speeds, and the widest unbroken range of them.
     """
@@ -787,7 +788,7 @@ def plot_drive_off(cells: list[dict[str, Any]], path: str) -> None:
             ax.contour(speeds, ledges, ok.astype(float), levels=[0.5], colors='cyan')
         ax.set_xlabel('forward speed at the edge [m/s]')
         ax.set_ylabel('ledge height [m]')
-        ax.set_title(f'{law}: drive-off touchdown error (cyan: lands within 10 deg)',
+        ax.set_title(f'{law}: drive-off touchdown error (cyan: survives, upright)',
                      fontsize=9)
     fig.tight_layout()
     fig.savefig(path, dpi=80)
@@ -1048,7 +1049,9 @@ def _text_summary(doc: dict[str, Any]) -> str:
         mine = [c for c in cells if c['law'] == law]
         if mine:
             ok = sum(c['success'] for c in mine)
-            lines.append(f'  {law:>8}: {ok}/{len(mine)} land within '
+            level = sum(bool(c.get('landed_level')) for c in mine)
+            lines.append(f'  {law:>8}: {ok}/{len(mine)} survive (upright, no body strike, '
+                         f'wheels within their rating); {level} land within '
                          f'{doc["success_angle_deg"]:g} deg on four wheels')
     for law, per in doc.get('safe_speeds_m_s', {}).items():
         for h, row in per.items():

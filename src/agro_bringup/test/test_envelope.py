@@ -4,6 +4,9 @@ import json
 import pytest
 
 from agro_bringup import envelope as env
+from agro_bringup.param_files import robot_params
+
+ROBOT = robot_params()
 
 
 def test_ranges_and_refusals():
@@ -43,12 +46,18 @@ def small_throw_sweep(tmp_path_factory):
 def test_throw_cells_carry_inputs_figures_and_a_verdict(small_throw_sweep):
     _, _, cells, _ = small_throw_sweep
     assert {c['law'] for c in cells} == {'off', 'pd'} and len(cells) == 4
+    rated = ROBOT.wheel_rated_force_n
     for c in cells:
         assert {'height_m', 'roll_deg', 'pitch_deg', 'roll_deg_at_touchdown',
-                'touchdown_time_s', 'peak_accel_g', 'success'} <= set(c)
+                'touchdown_time_s', 'peak_accel_g', 'success', 'landed_level', 'outcome',
+                'body_strike', 'peak_wheel_force_n', 'ready_s'} <= set(c)
+        # the verdict is survival: upright, no body strike, every wheel within its rating
+        assert c['success'] == (c['outcome'] == 'upright' and not c['body_strike']
+                                and max(c['peak_wheel_force_n']) < rated), c
     paper = {c['law']: c for c in cells if c['pitch_deg'] == -23.0}
-    assert paper['pd']['success'] and not paper['off']['success'], \
+    assert paper['pd']['landed_level'] and not paper['off']['landed_level'], \
         "the paper's drop: level with the controller, 23 deg off without"
+    assert paper['pd']['outcome'] == paper['off']['outcome'] == 'upright'
     assert abs(paper['off']['true_pitch_deg_at_touchdown'] + 23.0) < 1.0
     json.dumps(cells)    # every value is JSON
 
