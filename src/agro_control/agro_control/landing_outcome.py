@@ -107,7 +107,7 @@ def ready_time_s(t_s: np.ndarray, gyro_rad_s: np.ndarray, accel_m_s2: np.ndarray
 
 def survived(outcome: Optional[str], body_strike_n: Optional[float],
              peak_wheel_force_n: Optional[Sequence[float]], rated_force_n: float) -> bool:
-    """The envelope's verdict: upright, no body strike, every wheel below its rating.
+    """Return the envelope's verdict: upright, no body strike, every wheel below its rating.
 
     ``body_strike_n`` is the peak force of any contact other than the tyres (None or 0:
     none); ``peak_wheel_force_n`` each wheel's peak (None: unknown, which fails).

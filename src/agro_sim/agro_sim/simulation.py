@@ -207,8 +207,11 @@ class Simulation:
         return self._rest_since.copy()
 
     def landing_over(self, limit_s: float) -> np.ndarray:
-        """(N,) the landing is over: touched down and at rest for REST_WINDOW_S (see
-        :meth:`note_rest`), or ``limit_s`` after the first contact."""
+        """Return (N,) whether the landing is over.
+
+        Touched down and at rest for REST_WINDOW_S (see :meth:`note_rest`), or ``limit_s``
+        after the first contact.
+        """
         td = self._bk[:, K.TD]
         t = self.time_s + 1e-9
         rested = np.isfinite(self._rest_since) & (t - self._rest_since >= REST_WINDOW_S)
