@@ -62,6 +62,9 @@ def _agree(core, graph):
         assert core['first_wheel'] == graph['first_wheel']
     assert math.isclose(core['rate_rad_s_at_touchdown'], graph['rate_rad_s_at_touchdown'],
                         abs_tol=0.05)
+    # both run to rest and judge it the same way
+    assert core['outcome'] == graph['outcome'], (core['outcome'], graph['outcome'])
+    assert (core['body_strike'] is None) == (graph['body_strike'] is None)
 
 
 @pytest.mark.parametrize('k', range(len(CELLS)), ids=[c[0]['scenario'] for c in CELLS])

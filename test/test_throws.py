@@ -159,6 +159,7 @@ def test_upside_down_drop_ends_upside_down_with_the_tail_pillar_struck(throw):
     assert f['outcome'] == 'upside_down', f
     assert f['body_strike'] == 'tail_pillar' and f['body_strike_force_n'] > 1000.0, f
     assert f['first_wheel'] is None, f            # a body part touched first
+    assert f['ready_s'] is None, f                 # on its top it cannot drive
 
 
 def test_side_drop_comes_to_rest_on_its_side(throw):

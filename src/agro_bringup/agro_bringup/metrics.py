@@ -121,7 +121,7 @@ FIGURE_LABELS: dict[str, tuple[str, str]] = {
     'imu_clipped': ('IMU clipped at touchdown (peak is a lower bound)', ''),
     'true_peak_accel_g': ('true peak acceleration (simulator)', 'g'),
     'outcome': ('outcome at the end (upright, side, upside_down, moving)', ''),
-    'ready_s': ('touchdown to GROUND and at rest', 's'),
+    'ready_s': ('touchdown to GROUND and at rest, upright', 's'),
     'body_strike': ('body part struck, not a tyre (simulator)', ''),
     'body_strike_force_n': ('its peak force (simulator)', 'N'),
     'peak_wheel_force_n': ('peak force per wheel FR FL RL RR (simulator)', 'N'),
@@ -596,7 +596,7 @@ def compute_figures(series: ThrowSeries, *, release_threshold_g: float = 0.3,
     the time the attitude controller reported saturation; ``mode_sequence`` the states
     entered, in order, repeats collapsed. ``outcome`` (from the IMU's final orientation and
     whether it reads at rest) and ``ready_s`` (touchdown to GROUND and at rest, from the
-    IMU and the mode sequence) are :mod:`agro_control.landing_outcome`'s; ``body_strike``,
+    IMU and the mode sequence; None unless it ended upright: it cannot drive) are :mod:`agro_control.landing_outcome`'s; ``body_strike``,
     ``body_strike_force_n`` and ``peak_wheel_force_n`` (wheel order) are the simulator's
     truth (None from a robot's bag).
     """
@@ -670,7 +670,7 @@ def compute_figures(series: ThrowSeries, *, release_threshold_g: float = 0.3,
         figs['outcome'] = classify_outcome(
             series.imu_quat_xyzw[-1], imu_at_rest(t, series.imu_gyro_rad_s,
                                                   series.imu_accel_m_s2))
-        if figs['touchdown_time_s'] is not None:
+        if figs['touchdown_time_s'] is not None and figs['outcome'] == 'upright':
             figs['ready_s'] = ready_time_s(t, series.imu_gyro_rad_s, series.imu_accel_m_s2,
                                            series.modes, figs['touchdown_time_s'])
     if td is not None and td.get('peak_wheel_force_n') is not None:
