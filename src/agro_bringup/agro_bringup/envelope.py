@@ -843,9 +843,10 @@ def parser() -> argparse.ArgumentParser:
         sp.add_argument('--no-noise', action='store_true', help='IMU noise off')
         sp.add_argument('--seed', type=int, default=0, help='noise and draw seed')
         sp.add_argument('--success-angle', type=float, default=SUCCESS_ANGLE_DEG,
-                        metavar='DEG', help='success: |roll|, |pitch| at first contact')
+                        metavar='DEG', help='landed_level (a figure; success is survival): '
+                        '|roll|, |pitch| at first contact')
         sp.add_argument('--success-spread', type=float, default=SUCCESS_SPREAD_S,
-                        metavar='S', help='success: all four wheels down within this')
+                        metavar='S', help='landed_level: all four wheels down within this')
 
     t = sub.add_parser('throw', help="height x roll x pitch from the paper's drop")
     t.add_argument('--height', default='0.5:2.0:4', metavar='M', help='[m] START:STOP:COUNT')

@@ -596,9 +596,10 @@ def compute_figures(series: ThrowSeries, *, release_threshold_g: float = 0.3,
     the time the attitude controller reported saturation; ``mode_sequence`` the states
     entered, in order, repeats collapsed. ``outcome`` (from the IMU's final orientation and
     whether it reads at rest) and ``ready_s`` (touchdown to GROUND and at rest, from the
-    IMU and the mode sequence; None unless it ended upright: it cannot drive) are :mod:`agro_control.landing_outcome`'s; ``body_strike``,
-    ``body_strike_force_n`` and ``peak_wheel_force_n`` (wheel order) are the simulator's
-    truth (None from a robot's bag).
+    IMU and the mode sequence; None unless it ended upright: it cannot drive) are
+    :mod:`agro_control.landing_outcome`'s; ``body_strike``, ``body_strike_force_n`` and
+    ``peak_wheel_force_n`` (wheel order) are the simulator's truth (None from a robot's
+    bag).
     """
     figs: dict[str, Any] = dict.fromkeys(FIGURE_KEYS)
     t = series.imu_t_s
