@@ -20,7 +20,7 @@ Packed arrays (column layouts below):
 - ``BK`` (N, NBK): bookkeeping and the kinematics of the current state;
 - ``RP``: scalar parameters; ``SP`` (4, 3) steering axes, ``SIDE`` (4,), ``CHP`` (P, 5)
   body sample points (x, y, z in base_link, pad area or -1 for the chassis box's face
-  area, part index into PART_NAMES), ``BUMPS`` (B, 3).
+  area, part index into agro_sim.dynamics.PART_NAMES), ``BUMPS`` (B, 3).
 """
 from __future__ import annotations
 
@@ -61,8 +61,7 @@ NBK = 55
     0, 1, 2, 3, 6, 7, 8, 9, 10, 13, 14, 15, 16, 17, 18, 19, 20, 21, 22, 23, 24, 25, 26, 27, 28,
     29, 30, 31, 32, 40, 41, 42, 44, 45, 46, 47, 48, 49, 50)
 NRP = 51
-# --- body parts (CHP column 4) and the bookkeeping's peak forces
-PART_NAMES = ('chassis', 'tail_pillar', 'handle', 'steering_module')
+# --- body parts (CHP column 4, agro_sim.dynamics.PART_NAMES) and the bookkeeping's peak forces
 NPART = 4
 SIN120 = math.sqrt(3.0) / 2.0
 # --- GEO scratch (per robot): the mass geometry of the last steering seen

@@ -76,6 +76,7 @@ def terrain_of(sc: Scenario, kind: Optional[str] = None,
 
 
 ENGINES = ('numba', 'numpy')
+assert K.NPART == len(PART_NAMES), 'the kernel keeps one peak force per body part'
 _STATE_SLICES = {'x_c': (K.XC, 3), 'v_c': (K.VC, 3), 'q': (K.Q, 4), 'h_w': (K.HW, 3),
                  'p': (K.P, 4), 'wheel_angle': (K.WA, 4), 'delta': (K.DL, 4),
                  'delta_dot': (K.DD, 4)}
