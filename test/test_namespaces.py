@@ -10,7 +10,7 @@ import math
 import threading
 import time
 
-from agro_bringup.closed_loop import success
+from agro_bringup.closed_loop import landed_level
 from agro_bringup.envelope import SUCCESS_ANGLE_DEG
 from agro_bringup.graph import GraphRunner
 from agro_common import interfaces as io
@@ -146,7 +146,7 @@ def test_two_simulated_robots_keep_their_own_time_and_both_land_controlled():
                 td = robot.touchdown[0]
                 figs = {'true_touchdown': {'roll_rad': td.roll, 'pitch_rad': td.pitch,
                                            'contact_spread_s': td.contact_spread}}
-                assert success(figs, max_angle_deg=SUCCESS_ANGLE_DEG), \
+                assert landed_level(figs, max_angle_deg=SUCCESS_ANGLE_DEG), \
                     (robot.ns, math.degrees(td.roll), math.degrees(td.pitch),
                      td.contact_spread)
         finally:

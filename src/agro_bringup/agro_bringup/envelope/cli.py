@@ -62,10 +62,12 @@ def parser() -> argparse.ArgumentParser:
         sp.add_argument('--seed', type=seed, default=0,
                         help=f'noise and draw seed, 0 to {SEED_MAX} (default 0)')
         sp.add_argument('--success-angle', type=finite, default=SUCCESS_ANGLE_DEG,
-                        metavar='DEG', help='success: |roll|, |pitch| at first contact '
+                        metavar='DEG', help='landed_level (a figure; success is survival): '
+                        '|roll|, |pitch| at first contact '
                         '(0-90 deg)')
         sp.add_argument('--success-spread', type=finite, default=SUCCESS_SPREAD_S,
-                        metavar='S', help='success: all four wheels down within this (0-1 s)')
+                        metavar='S', help='landed_level: all four wheels down within this '
+                        '(0-1 s)')
 
     t = sub.add_parser('throw', help="height x roll x pitch from the paper's drop")
     t.add_argument('--height', default='0.5:2.0:4', metavar='M', help='[m] START:STOP:COUNT')
@@ -287,7 +289,9 @@ def _text_summary(doc: dict[str, Any]) -> str:
         mine = [c for c in cells if c['law'] == law]
         if mine:
             ok = sum(c['success'] for c in mine)
-            lines.append(f'  {law:>8}: {ok}/{len(mine)} land within '
+            level = sum(bool(c.get('landed_level')) for c in mine)
+            lines.append(f'  {law:>8}: {ok}/{len(mine)} survive (upright, no body strike, '
+                         f'wheels within their rating); {level} land within '
                          f'{doc["success_angle_deg"]:g} deg on four wheels')
     for law, per in doc.get('safe_speeds_m_s', {}).items():
         for h, row in per.items():

@@ -128,7 +128,7 @@ def plot_drive_off(cells: list[dict[str, Any]], path: str) -> None:
             ax.contour(speeds, ledges, ok.astype(float), levels=[0.5], colors='cyan')
         ax.set_xlabel('forward speed at the edge [m/s]')
         ax.set_ylabel('ledge height [m]')
-        ax.set_title(f'{law}: drive-off touchdown error (cyan: lands within 10 deg)',
+        ax.set_title(f'{law}: drive-off touchdown error (cyan: survives, upright)',
                      fontsize=9)
     fig.tight_layout()
     fig.savefig(path, dpi=80)

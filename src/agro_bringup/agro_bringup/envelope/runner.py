@@ -53,7 +53,7 @@ def run_chunk(setting: Setting, chunk: Chunk) -> list[dict[str, Any]]:
 def cell_row(setting: Setting, law: str, cell: dict[str, Any],
              figs: dict[str, Any]) -> dict[str, Any]:
     """One cell's row: its inputs, the figures, the simulator's truth and the verdict."""
-    from agro_bringup.closed_loop import success
+    from agro_bringup.closed_loop import landed_level, success
     td = figs.get('true_touchdown') or {}
     spread = td.get('contact_spread_s')
     row = {**cell, 'law': law, **{k: v for k, v in figs.items() if k != 'true_touchdown'}}
@@ -64,9 +64,11 @@ def cell_row(setting: Setting, law: str, cell: dict[str, Any],
         float(np.linalg.norm(td['angular_velocity_rad_s'])) if td else None)
     row['four_wheels_within_30ms'] = bool(spread is not None and math.isfinite(spread)
                                           and spread <= FOUR_WHEELS_S)
-    # the verdict: one function (closed_loop.success), whatever it comes to weigh
-    row['success'] = success(figs, max_angle_deg=setting.success_angle_deg,
-                             max_spread_s=setting.success_spread_s)
+    # the tilt at first contact stays a figure; the verdict is survival, one function
+    # (closed_loop.success): upright at rest, no body strike, wheels within their rating
+    row['landed_level'] = landed_level(figs, max_angle_deg=setting.success_angle_deg,
+                                       max_spread_s=setting.success_spread_s)
+    row['success'] = success(figs, rated_force_n=float(setting.robot['wheel_rated_force_n']))
     return _clean(row)
 
 

@@ -187,7 +187,7 @@ def summarise_tumble(cells: list[dict[str, Any]]) -> list[dict[str, Any]]:
 
 
 def safe_speeds(cells: list[dict[str, Any]]) -> dict[str, dict[str, Any]]:
-    """Find the speeds that landed on four wheels within the success angle.
+    """Find the speeds that survive (``success``: upright, unhurt).
 
     For each law and ledge height: those speeds, and the widest unbroken range of them.
     """
