@@ -95,7 +95,8 @@ FIGURE_KEYS: tuple[str, ...] = (
     'level_still_time_s', 'peak_accel_g', 'first_wheel', 'wheel_contact_spread_s',
     'peak_wheel_torque_nm', 'peak_wheel_speed_rad_s',
     'torque_saturated_s', 'detection_delay_s', 'mode_sequence', 'imu_clipped',
-    'true_peak_accel_g',
+    'true_peak_accel_g', 'hold_torque_reversals_per_s', 'hold_torque_variation_nm_s',
+    'flight_torque_reversals_per_s', 'flight_torque_variation_nm_s',
 )
 """The keys of :func:`compute_figures` (and of ``agro throw --json``), in print order."""
 
@@ -118,6 +119,14 @@ FIGURE_LABELS: dict[str, tuple[str, str]] = {
     'mode_sequence': ('modes entered', ''),
     'imu_clipped': ('IMU clipped at touchdown (peak is a lower bound)', ''),
     'true_peak_accel_g': ('true peak acceleration (simulator)', 'g'),
+    'hold_torque_reversals_per_s': ('wheel torque sign reversals, level and still to '
+                                    'touchdown, per wheel', '1/s'),
+    'hold_torque_variation_nm_s': ('wheel torque total variation, level and still to '
+                                   'touchdown, per wheel', 'N m/s'),
+    'flight_torque_reversals_per_s': ('wheel torque sign reversals, release to touchdown, '
+                                      'per wheel', '1/s'),
+    'flight_torque_variation_nm_s': ('wheel torque total variation, release to touchdown, '
+                                     'per wheel', 'N m/s'),
 }
 """Human-readable label and unit of each figure."""
 
@@ -552,6 +561,47 @@ def held_to_end(ok: np.ndarray) -> Optional[int]:
     return int(bad[-1]) + 1 if bad.size else 0
 
 
+TORQUE_ZERO_BAND_NM = 0.1
+"""Wheel torque set-points within +-this [N m] have no sign for the reversals (a hysteresis:
+a reversal swings from beyond +0.1 to beyond -0.1 N m or back; 1/120 of the 12 N m limit,
+about the hub motor's cogging: less is not a swing of the current loop)."""
+
+
+@dataclasses.dataclass(frozen=True)
+class TorqueSmoothness:
+    """How much the wheel torque set-points move over a window, per wheel (MODEL.md order)."""
+
+    reversals_per_s: list[float]
+    """Sign changes of each wheel's set-point per second [1/s] (zero band skipped)."""
+    variation_nm_s: list[float]
+    """Total variation (sum of |change| between samples) per second [N m/s]."""
+
+
+def torque_smoothness(t_s: Any, torque_nm: Any, start_s: float, end_s: float,
+                      zero_band_nm: float = TORQUE_ZERO_BAND_NM) -> Optional[TorqueSmoothness]:
+    """Return the reversals and total variation per second of each wheel's torque set-point.
+
+    Over the samples with ``start_s <= t < end_s`` (``t_s`` (N,), ``torque_nm`` (N, 4)),
+    both divided by the window's length ``end_s - start_s``. A reversal is a change of sign
+    between two successive set-points outside ``+-zero_band_nm`` (set-points inside it
+    have no sign: +5, 0, -5 is one reversal). None when the window is empty or holds fewer
+    than two samples.
+    """
+    t = np.asarray(t_s, dtype=float)
+    tau = np.asarray(torque_nm, dtype=float).reshape(len(t), -1)
+    m = (t >= start_s) & (t < end_s)
+    span = float(end_s) - float(start_s)
+    if span <= 0.0 or int(m.sum()) < 2:
+        return None
+    tau = tau[m]
+    variation = np.abs(np.diff(tau, axis=0)).sum(axis=0) / span
+    reversals = []
+    for col in tau.T:
+        signs = np.sign(col[np.abs(col) > zero_band_nm])
+        reversals.append(float(np.count_nonzero(signs[1:] != signs[:-1])) / span)
+    return TorqueSmoothness(reversals, [float(v) for v in variation])
+
+
 def compute_figures(series: ThrowSeries, *, release_threshold_g: float = 0.3,
                     release_min_samples: int = 3, touchdown_threshold_g: float = 2.0,
                     settle_tolerance_deg: float = 2.0, level_tolerance_deg: float = 0.5,
@@ -580,7 +630,9 @@ def compute_figures(series: ThrowSeries, *, release_threshold_g: float = 0.3,
     torques);
     ``peak_wheel_speed_rad_s`` the largest measured |wheel speed|; ``torque_saturated_s``
     the time the attitude controller reported saturation; ``mode_sequence`` the states
-    entered, in order, repeats collapsed.
+    entered, in order, repeats collapsed. ``hold_torque_*`` and ``flight_torque_*`` are
+    :func:`torque_smoothness` of the torque-mode /wheels/command set-points (per wheel,
+    MODEL.md order) from level and still, and from release, to touchdown.
     """
     figs: dict[str, Any] = dict.fromkeys(FIGURE_KEYS)
     t = series.imu_t_s
@@ -648,6 +700,17 @@ def compute_figures(series: ThrowSeries, *, release_threshold_g: float = 0.3,
             _durations(series.att_t_s)[series.att_saturated].sum())
     if td is not None and td.get('peak_accel_g') is not None:
         figs['true_peak_accel_g'] = float(td['peak_accel_g'])
+    if figs['touchdown_time_s'] is not None:
+        torque = series.cmd_mode == WHEEL_MODE_TORQUE
+        starts = {'flight': figs['release_time_s']}
+        if figs['level_still_time_s'] is not None:
+            starts['hold'] = figs['release_time_s'] + figs['level_still_time_s']
+        for window, start in starts.items():
+            sm = torque_smoothness(series.cmd_t_s[torque], series.cmd_setpoint[torque],
+                                   start, figs['touchdown_time_s'])
+            if sm is not None:
+                figs[f'{window}_torque_reversals_per_s'] = sm.reversals_per_s
+                figs[f'{window}_torque_variation_nm_s'] = sm.variation_nm_s
     return figs
 
 
@@ -674,6 +737,8 @@ def imu_clipped(accel_m_s2: np.ndarray, min_g: float = 2.0) -> bool:
 def _format_value(value: Any) -> str:
     if value is None:
         return '-'
+    if isinstance(value, (list, tuple)) and value and all(isinstance(v, float) for v in value):
+        return ' '.join(f'{v:.1f}' for v in value)
     if isinstance(value, (list, tuple)):
         return ' > '.join(str(v) for v in value) if value else '-'
     if isinstance(value, float):

@@ -19,7 +19,36 @@ def test_keys_are_exactly_the_documented_ones(synthetic_throw):
         'level_still_time_s', 'peak_accel_g', 'first_wheel', 'wheel_contact_spread_s',
         'peak_wheel_torque_nm',
         'peak_wheel_speed_rad_s', 'torque_saturated_s', 'detection_delay_s',
-        'mode_sequence', 'imu_clipped', 'true_peak_accel_g'}
+        'mode_sequence', 'imu_clipped', 'true_peak_accel_g', 'hold_torque_reversals_per_s',
+        'hold_torque_variation_nm_s', 'flight_torque_reversals_per_s',
+        'flight_torque_variation_nm_s'}
+
+
+def test_torque_smoothness_of_a_hand_made_series():
+    # 200 Hz over [1.0, 1.5): wheel 0 alternates +5/-5 (a reversal every sample), wheel 1
+    # ramps 0 -> 1 N m (no reversal), wheel 2 holds +2, dips inside the band and comes back
+    # (no reversal), wheel 3 goes +1, 0, -1 once (one reversal across zero)
+    t = 1.0 + 0.005 * np.arange(100)
+    tau = np.zeros((100, 4))
+    tau[:, 0] = 5.0 * (-1.0) ** np.arange(100)
+    tau[:, 1] = np.linspace(0.0, 1.0, 100)
+    tau[:, 2] = 2.0
+    tau[50, 2] = -0.05
+    tau[:50, 3], tau[50, 3], tau[51:, 3] = 1.0, 0.0, -1.0
+    outside = np.array([[0.9, 9.0, -9.0, 9.0, -9.0], [1.5, -9.0, 9.0, -9.0, 9.0]])
+    t_all = np.concatenate([[outside[0, 0]], t, [outside[1, 0]]])
+    tau_all = np.vstack([outside[0, 1:], tau, outside[1, 1:]])   # outside the window: ignored
+    sm = metrics.torque_smoothness(t_all, tau_all, 1.0, 1.5)
+    assert sm.reversals_per_s == pytest.approx([99 / 0.5, 0.0, 0.0, 1 / 0.5])
+    assert sm.variation_nm_s == pytest.approx([99 * 10.0 / 0.5, 1.0 / 0.5, 2 * 2.05 / 0.5,
+                                               2.0 / 0.5])
+    assert metrics.torque_smoothness(t_all, tau_all, 2.0, 3.0) is None
+
+
+def test_throw_figures_carry_the_smoothness_of_hold_and_flight(synthetic_throw):
+    figs = _figures(synthetic_throw())
+    for key in ('flight_torque_reversals_per_s', 'flight_torque_variation_nm_s'):
+        assert len(figs[key]) == 4 and all(v >= 0.0 for v in figs[key]), figs[key]
 
 
 def test_a_saturated_accelerometer_is_flagged_and_the_true_peak_kept():
