@@ -105,6 +105,14 @@ PARAMS = {
         2.0, 'min-time: while the demanded torque opposes the body rate (braking), the '
         'allocation weighs the torque error across the demand this much against along it '
         '(100 otherwise: the direction kept)', '', 0.0, 1e6),
+    'min_time_hold_tilt_rad': Param(
+        0.0044, 'min-time: once the tilt is below this (and the body rate below 10 times it '
+        'per second) the PD gains above hold level until the tilt exceeds twice it (IMU '
+        'noise on the stiff loop is a 50 Hz bang-bang)', 'rad', 0.0, 0.035),
+    'min_time_allocation_regularization': Param(
+        1e-2, "min-time: weight of the wheel-speed objective against the torque error in the "
+        "law's allocation (small ones buy a noise-sized torque across nearly parallel axles "
+        "with +-12 N m wheel pairs)", '', 1e-12, 1.0),
     'allocation_regularization': Param(1e-6, 'weight of the wheel-speed objective against '
                                        'the torque error (small)', '', 1e-12, 1.0),
     'speed_balance_gain': Param(0.5, 'null-space preferred torque -gain*tau_max*w/w_noload',

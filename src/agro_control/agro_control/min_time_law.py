@@ -43,6 +43,13 @@ the full (untapered) limit at the end. The law does the same by feedback, each s
    torque from the first sample and swings out later the rate it gave off the error
    axis), and little while braking (the size of the torque counts there).
 
+   Once arrived (``|e| <= hold_tilt_rad``, ``|w| <= HOLD_RATE_1_S * hold_tilt_rad``) the
+   attitude controller's PD gains (``kp_*``, ``kd_*``: the paper's) hold level through the
+   same allocation until ``|e|`` exceeds twice that: the stiff loop above (4000 1/s^2 on
+   the angle) turns the IMU's orientation noise into +-5 N m at 50 Hz; the PD's stiffness
+   is what the noise allows (issue 25). The allocation's regularization is sized so that
+   a noise-sized torque across nearly parallel axles is not bought with +-12 N m pairs.
+
 5. Hand-over: a release that already turns towards level (``w . e > 0``) with a
    horizontal angular momentum at the first sample (the robot's: the base's ``A w`` and
    the rotors' ``J_spin (n_i . w + w_i) n_i``, so rotors the ground drive spun up during the
@@ -115,6 +122,15 @@ class MinTimeGains:
     handover_momentum_ratio: float = 0.2  # the flight goes to the MPC (without one: the pd
     #                                    law) when the robot's horizontal momentum at entry
     #                                    exceeds this fraction of the rotors' (4 J_spin w0)
+    hold_tilt_rad: float = 0.0044      # arrived: |e| and |w| / HOLD_RATE_1_S below this,
+    #                                    the paper's PD holds (until |e| > 2 x this)
+    allocation_regularization: float = 1e-2  # weight of the wheel-speed objective against
+    #                                    the torque error (nearly parallel axles: no +-12 N m
+    #                                    pairs for a noise-sized torque across them)
+    hold_kp_roll_nm_rad: float = 75.0  # the hold's PD (the attitude controller's kp/kd)
+    hold_kd_roll_nm_s_rad: float = 12.0
+    hold_kp_pitch_nm_rad: float = 75.0
+    hold_kd_pitch_nm_s_rad: float = 12.0
 
     def __post_init__(self) -> None:
         for f in dataclasses.fields(self):
@@ -124,6 +140,9 @@ class MinTimeGains:
         if not 0.0 < self.brake_margin <= 1.0:
             raise ValueError('min-time brake_margin must be in (0, 1]')
 
+
+HOLD_RATE_1_S = 10.0
+"""Arrived (the hold's PD takes over): |w| <= this times ``hold_tilt_rad``."""
 
 SWAP_MARGIN_RAD = 0.1
 """The pairs' splay changes sides only when that is nearer by this much (sum of the four)."""
@@ -274,6 +293,7 @@ class MinTimeController:
         self.mpc = mpc
         self.by_mpc: Optional[bool] = None        # this flight flown by the MPC (until it fails)
         self._entry_tilt_rad = 0.0
+        self._holding = False
         self._inertia_cache: tuple[Optional[tuple], np.ndarray] = (None, np.eye(3))
         self._zero = np.zeros(4)
 
@@ -292,7 +312,16 @@ class MinTimeController:
             handover_momentum_ratio=float(values.get('min_time_handover_momentum_ratio',
                                                      d.handover_momentum_ratio)),
             brake_direction_weight=float(values.get('min_time_brake_direction_weight',
-                                                    d.brake_direction_weight)))
+                                                    d.brake_direction_weight)),
+            hold_tilt_rad=float(values.get('min_time_hold_tilt_rad', d.hold_tilt_rad)),
+            allocation_regularization=float(values.get('min_time_allocation_regularization',
+                                                       d.allocation_regularization)),
+            hold_kp_roll_nm_rad=float(values.get('kp_roll_nm_rad', d.hold_kp_roll_nm_rad)),
+            hold_kd_roll_nm_s_rad=float(values.get('kd_roll_nm_s_rad',
+                                                   d.hold_kd_roll_nm_s_rad)),
+            hold_kp_pitch_nm_rad=float(values.get('kp_pitch_nm_rad', d.hold_kp_pitch_nm_rad)),
+            hold_kd_pitch_nm_s_rad=float(values.get('kd_pitch_nm_s_rad',
+                                                    d.hold_kd_pitch_nm_s_rad)))
         mpc = None
         if bool(values.get('min_time_tumble_mpc', True)):
             mpc = TumbleMpc(params)
@@ -308,6 +337,7 @@ class MinTimeController:
         self._splay_rad = None
         self.handed_over = None
         self.by_mpc = None
+        self._holding = False
         if self.mpc is not None:
             self.mpc.reset()
         self.allocator.reset()
@@ -321,7 +351,7 @@ class MinTimeController:
         weight = (g.brake_direction_weight if braking else
                   g.swing_direction_weight if swinging else g.direction_weight)
         r = weighted_allocation(self.params, torque_nm, steering_rad, wheel_speed_rad_s,
-                                weight, a.regularization,
+                                weight, g.allocation_regularization,
                                 a.speed_balance_gain, self._last_tau)
         self._last_tau = r.wheel_torque_nm.tolist()
         return r
@@ -458,6 +488,18 @@ class MinTimeController:
             np.asarray(steering_measured_rad, dtype=float)
         inertia = self._inertia(used)
         angle = float(math.hypot(e[0], e[1]))
+        if self._holding:
+            self._holding = angle <= 2.0 * g.hold_tilt_rad
+        else:
+            self._holding = (angle <= g.hold_tilt_rad and
+                             math.hypot(w[0], w[1]) <= HOLD_RATE_1_S * g.hold_tilt_rad)
+        if self._holding:
+            torque = -np.array([g.hold_kp_roll_nm_rad * e[0] + g.hold_kd_roll_nm_s_rad * w[0],
+                                g.hold_kp_pitch_nm_rad * e[1] + g.hold_kd_pitch_nm_s_rad * w[1],
+                                0.0])
+            r = self._allocate(torque[:2], used, wheel_speed_rad_s)
+            out = AttitudeOutput(e, w, torque, 0.0, 0.0, self._target)
+            return FreefallStep(out, r.wheel_torque_nm, self._target.copy(), used, r)
         axis = e / angle if angle > 1e-9 else np.zeros(3)
         # steering: axles parallel to the torque that turns the base about e
         if angle > g.steer_freeze_rad:
