@@ -72,3 +72,13 @@ def test_the_level_and_still_figure_is_the_same_time(throw):
                           - r.series.touchdown['release_time_s'])
     assert since_true_release == pytest.approx(level_and_still_s(r), abs=1e-9)
     assert throw(scenario='drop', law='pd', mode=FORTY_MS).figures['level_still_time_s'] is None
+
+
+@pytest.mark.parametrize('scenario,from_driving', CASES)
+def test_min_time_holds_level_without_chattering(throw, scenario, from_driving):
+    """Issue 25: level and still with IMU noise on, no wheel reverses more than 5 times a
+    second and none moves more than 100 N m/s (the stiff loop on the orientation noise
+    was a 50 Hz bang-bang at +-5 N m, 100 reversals/s and 1,300 N m/s per wheel)."""
+    f = throw(scenario=scenario, from_driving=from_driving, law='min-time', mode=FORTY_MS).figures
+    assert max(f['hold_torque_variation_nm_s']) <= 100.0, f
+    assert max(f['hold_torque_reversals_per_s']) <= 5.0, f

@@ -106,9 +106,15 @@ PARAMS = {
         'allocation weighs the torque error across the demand this much against along it '
         '(100 otherwise: the direction kept)', '', 0.0, 1e6),
     'min_time_hold_tilt_rad': Param(
-        0.0044, 'min-time: once the tilt is below this (and the body rate below 10 times it '
-        'per second) the PD gains above hold level until the tilt exceeds twice it (IMU '
-        'noise on the stiff loop is a 50 Hz bang-bang)', 'rad', 0.0, 0.035),
+        0.006, 'min-time: once the tilt is below this and the body rate below '
+        'min_time_hold_rate_gain_1_s times it, the hold gains below keep level until the '
+        'tilt exceeds twice it (IMU noise on the stiff loop is a 50 Hz bang-bang)', 'rad',
+        0.0, 0.035),
+    'min_time_hold_rate_gain_1_s': Param(
+        20.0, "min-time: the hold's rate loop bandwidth (torque = inertia x this x (angle "
+        'gain x tilt - rate))', '1/s', 0.0, 1000.0),
+    'min_time_hold_angle_gain_1_s': Param(
+        2.0, "min-time: the hold's rate set-point per tilt error", '1/s', 0.0, 1000.0),
     'min_time_allocation_regularization': Param(
         1e-2, "min-time: weight of the wheel-speed objective against the torque error in the "
         "law's allocation (small ones buy a noise-sized torque across nearly parallel axles "

@@ -43,12 +43,17 @@ the full (untapered) limit at the end. The law does the same by feedback, each s
    torque from the first sample and swings out later the rate it gave off the error
    axis), and little while braking (the size of the torque counts there).
 
-   Once arrived (``|e| <= hold_tilt_rad``, ``|w| <= HOLD_RATE_1_S * hold_tilt_rad``) the
-   attitude controller's PD gains (``kp_*``, ``kd_*``: the paper's) hold level through the
-   same allocation until ``|e|`` exceeds twice that: the stiff loop above (4000 1/s^2 on
-   the angle) turns the IMU's orientation noise into +-5 N m at 50 Hz; the PD's stiffness
-   is what the noise allows (issue 25). The allocation's regularization is sized so that
-   a noise-sized torque across nearly parallel axles is not bought with +-12 N m pairs.
+6. Hold: once arrived (``|e| <= hold_tilt_rad`` and ``|w| <= hold_rate_gain * hold_tilt``:
+   a rate the hold's loop takes out within that tilt) the same rate loop holds level at
+   the gains the IMU's noise allows, ``A * hold_rate_gain * (hold_angle_gain * e - w)``,
+   through a plain least-squares allocation (direction weight 1: the direction of a
+   noise-sized torque means nothing), until ``|e|`` exceeds twice ``hold_tilt_rad``. The
+   stiff loop (80 1/s on 50 1/s: 4000 1/s^2 on the angle through a 1.2 kg m^2 flight
+   inertia) turned the IMU's 0.05 deg orientation noise into +-5 N m at 50 Hz (issue 25);
+   the hold's 40 1/s^2 turns it into 0.04 N m, its 20 1/s the gyro's 0.06 deg/s into
+   0.03 N m. The law's allocation has its own regularization (1e-2, the pd law keeps
+   1e-6): smaller, it bought a noise-sized torque across the nearly parallel axles of a
+   flight from driving with +-12 N m wheel pairs.
 
 5. Hand-over: a release that already turns towards level (``w . e > 0``) with a
    horizontal angular momentum at the first sample (the robot's: the base's ``A w`` and
@@ -122,15 +127,13 @@ class MinTimeGains:
     handover_momentum_ratio: float = 0.2  # the flight goes to the MPC (without one: the pd
     #                                    law) when the robot's horizontal momentum at entry
     #                                    exceeds this fraction of the rotors' (4 J_spin w0)
-    hold_tilt_rad: float = 0.0044      # arrived: |e| and |w| / HOLD_RATE_1_S below this,
-    #                                    the paper's PD holds (until |e| > 2 x this)
+    hold_tilt_rad: float = 0.006       # arrived: |e| and |w| / hold_rate_gain_1_s below
+    #                                    this: the hold's gains (until |e| > 2 x this)
+    hold_rate_gain_1_s: float = 20.0   # the hold's rate loop (gyro noise: 0.03 N m)
+    hold_angle_gain_1_s: float = 2.0   # the hold's rate set-point per tilt error
     allocation_regularization: float = 1e-2  # weight of the wheel-speed objective against
     #                                    the torque error (nearly parallel axles: no +-12 N m
     #                                    pairs for a noise-sized torque across them)
-    hold_kp_roll_nm_rad: float = 75.0  # the hold's PD (the attitude controller's kp/kd)
-    hold_kd_roll_nm_s_rad: float = 12.0
-    hold_kp_pitch_nm_rad: float = 75.0
-    hold_kd_pitch_nm_s_rad: float = 12.0
 
     def __post_init__(self) -> None:
         for f in dataclasses.fields(self):
@@ -140,9 +143,6 @@ class MinTimeGains:
         if not 0.0 < self.brake_margin <= 1.0:
             raise ValueError('min-time brake_margin must be in (0, 1]')
 
-
-HOLD_RATE_1_S = 10.0
-"""Arrived (the hold's PD takes over): |w| <= this times ``hold_tilt_rad``."""
 
 SWAP_MARGIN_RAD = 0.1
 """The pairs' splay changes sides only when that is nearer by this much (sum of the four)."""
@@ -316,12 +316,10 @@ class MinTimeController:
             hold_tilt_rad=float(values.get('min_time_hold_tilt_rad', d.hold_tilt_rad)),
             allocation_regularization=float(values.get('min_time_allocation_regularization',
                                                        d.allocation_regularization)),
-            hold_kp_roll_nm_rad=float(values.get('kp_roll_nm_rad', d.hold_kp_roll_nm_rad)),
-            hold_kd_roll_nm_s_rad=float(values.get('kd_roll_nm_s_rad',
-                                                   d.hold_kd_roll_nm_s_rad)),
-            hold_kp_pitch_nm_rad=float(values.get('kp_pitch_nm_rad', d.hold_kp_pitch_nm_rad)),
-            hold_kd_pitch_nm_s_rad=float(values.get('kd_pitch_nm_s_rad',
-                                                    d.hold_kd_pitch_nm_s_rad)))
+            hold_rate_gain_1_s=float(values.get('min_time_hold_rate_gain_1_s',
+                                                d.hold_rate_gain_1_s)),
+            hold_angle_gain_1_s=float(values.get('min_time_hold_angle_gain_1_s',
+                                                 d.hold_angle_gain_1_s)))
         mpc = None
         if bool(values.get('min_time_tumble_mpc', True)):
             mpc = TumbleMpc(params)
@@ -345,10 +343,11 @@ class MinTimeController:
             self.fallback.reset(quat_xyzw)
 
     def _allocate(self, torque_nm, steering_rad, wheel_speed_rad_s,
-                  braking: bool = False, swinging: bool = False) -> AllocationResult:
+                  braking: bool = False, swinging: bool = False,
+                  holding: bool = False) -> AllocationResult:
         a = self.allocator
         g = self.gains
-        weight = (g.brake_direction_weight if braking else
+        weight = (1.0 if holding else g.brake_direction_weight if braking else
                   g.swing_direction_weight if swinging else g.direction_weight)
         r = weighted_allocation(self.params, torque_nm, steering_rad, wheel_speed_rad_s,
                                 weight, g.allocation_regularization,
@@ -492,12 +491,12 @@ class MinTimeController:
             self._holding = angle <= 2.0 * g.hold_tilt_rad
         else:
             self._holding = (angle <= g.hold_tilt_rad and
-                             math.hypot(w[0], w[1]) <= HOLD_RATE_1_S * g.hold_tilt_rad)
+                             math.hypot(w[0], w[1]) <= g.hold_rate_gain_1_s * g.hold_tilt_rad)
         if self._holding:
-            torque = -np.array([g.hold_kp_roll_nm_rad * e[0] + g.hold_kd_roll_nm_s_rad * w[0],
-                                g.hold_kp_pitch_nm_rad * e[1] + g.hold_kd_pitch_nm_s_rad * w[1],
-                                0.0])
-            r = self._allocate(torque[:2], used, wheel_speed_rad_s)
+            # the same rate loop as below, at the gains the IMU's noise allows
+            w_hold = g.hold_angle_gain_1_s * e - np.array([w[0], w[1], 0.0])
+            torque = inertia @ (g.hold_rate_gain_1_s * w_hold)
+            r = self._allocate(torque[:2], used, wheel_speed_rad_s, holding=True)
             out = AttitudeOutput(e, w, torque, 0.0, 0.0, self._target)
             return FreefallStep(out, r.wheel_torque_nm, self._target.copy(), used, r)
         axis = e / angle if angle > 1e-9 else np.zeros(3)
