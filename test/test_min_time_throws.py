@@ -76,9 +76,12 @@ def test_the_level_and_still_figure_is_the_same_time(throw):
 
 @pytest.mark.parametrize('scenario,from_driving', CASES)
 def test_min_time_holds_level_without_chattering(throw, scenario, from_driving):
-    """Issue 25: level and still with IMU noise on, no wheel reverses more than 5 times a
-    second and none moves more than 100 N m/s (the stiff loop on the orientation noise
-    was a 50 Hz bang-bang at +-5 N m, 100 reversals/s and 1,300 N m/s per wheel)."""
+    """Level and still with IMU noise on, the wheels do not chatter (issue 25).
+
+    No wheel's torque set-point reverses more than 5 times a second nor moves more than
+    100 N m/s over the hold (the stiff loop on the orientation noise was a 50 Hz
+    bang-bang at +-5 N m: 100 reversals/s and 1,300 N m/s per wheel).
+    """
     f = throw(scenario=scenario, from_driving=from_driving, law='min-time', mode=FORTY_MS).figures
     assert max(f['hold_torque_variation_nm_s']) <= 100.0, f
     assert max(f['hold_torque_reversals_per_s']) <= 5.0, f
