@@ -327,3 +327,23 @@ def test_braking_with_the_axles_off_the_error_axis_gets_the_torque_not_only_its_
             along[weight] = float(step.allocation.achieved_torque_nm @ demand
                                   / np.linalg.norm(demand))
         assert along[100.0] < 20.0 and along[2.0] > 25.0, (off_deg, along)
+
+
+@pytest.mark.parametrize('steer', [(0.2, -0.1, 0.2, -0.1), (0.0, 0.0, 0.0, 0.0)])
+def test_level_with_imu_noise_the_wheels_do_not_chatter(steer):
+    """Issue 25: the UM7's noise (0.05 deg, 0.06 deg/s) near level moves no wheel much.
+
+    The stiff loop (4000 1/s^2 on the angle) made it +-5 N m at 50 Hz; the hold keeps
+    every set-point within 0.5 N m, also with parallel axles (from driving).
+    """
+    rng = np.random.default_rng(1)
+    law = make()
+    law.reset(quat(0.0, 0.0))
+    steer = np.array(steer)
+    tau = []
+    for k in range(200):
+        roll, pitch = np.degrees(rng.normal(0.0, 8.7e-4, 2))
+        rate = rng.normal(0.0, 1.05e-3, 3)
+        tau.append(law.step(0.005 * k, quat(roll, pitch), rate, steer,
+                            np.array([3.0, -3.0, 3.0, -3.0])).wheel_torque_nm)
+    assert np.abs(np.array(tau)).max() <= 0.5, np.abs(np.array(tau)).max()
