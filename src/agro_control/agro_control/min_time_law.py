@@ -43,6 +43,18 @@ the full (untapered) limit at the end. The law does the same by feedback, each s
    torque from the first sample and swings out later the rate it gave off the error
    axis), and little while braking (the size of the torque counts there).
 
+6. Hold: once arrived (``|e| <= hold_tilt_rad`` and ``|w| <= hold_rate_gain * hold_tilt``:
+   a rate the hold's loop takes out within that tilt) the same rate loop holds level at
+   the gains the IMU's noise allows, ``A * hold_rate_gain * (hold_angle_gain * e - w)``,
+   through a plain least-squares allocation (direction weight 1: the direction of a
+   noise-sized torque means nothing), until ``|e|`` exceeds twice ``hold_tilt_rad``. The
+   stiff loop (80 1/s on 50 1/s: 4000 1/s^2 on the angle through a 1.2 kg m^2 flight
+   inertia) turned the IMU's 0.05 deg orientation noise into +-5 N m at 50 Hz (issue 25);
+   the hold's 40 1/s^2 turns it into 0.04 N m, its 20 1/s the gyro's 0.06 deg/s into
+   0.03 N m. The law's allocation has its own regularization (1e-2, the pd law keeps
+   1e-6): smaller, it bought a noise-sized torque across the nearly parallel axles of a
+   flight from driving with +-12 N m wheel pairs.
+
 5. Hand-over: a release that already turns towards level (``w . e > 0``) with a
    horizontal angular momentum at the first sample (the robot's: the base's ``A w`` and
    the rotors' ``J_spin (n_i . w + w_i) n_i``, so rotors the ground drive spun up during the
@@ -115,6 +127,13 @@ class MinTimeGains:
     handover_momentum_ratio: float = 0.2  # the flight goes to the MPC (without one: the pd
     #                                    law) when the robot's horizontal momentum at entry
     #                                    exceeds this fraction of the rotors' (4 J_spin w0)
+    hold_tilt_rad: float = 0.006       # arrived: |e| and |w| / hold_rate_gain_1_s below
+    #                                    this: the hold's gains (until |e| > 2 x this)
+    hold_rate_gain_1_s: float = 20.0   # the hold's rate loop (gyro noise: 0.03 N m)
+    hold_angle_gain_1_s: float = 2.0   # the hold's rate set-point per tilt error
+    allocation_regularization: float = 1e-2  # weight of the wheel-speed objective against
+    #                                    the torque error (nearly parallel axles: no +-12 N m
+    #                                    pairs for a noise-sized torque across them)
 
     def __post_init__(self) -> None:
         for f in dataclasses.fields(self):
@@ -274,6 +293,7 @@ class MinTimeController:
         self.mpc = mpc
         self.by_mpc: Optional[bool] = None        # this flight flown by the MPC (until it fails)
         self._entry_tilt_rad = 0.0
+        self._holding = False
         self._inertia_cache: tuple[Optional[tuple], np.ndarray] = (None, np.eye(3))
         self._zero = np.zeros(4)
 
@@ -292,7 +312,14 @@ class MinTimeController:
             handover_momentum_ratio=float(values.get('min_time_handover_momentum_ratio',
                                                      d.handover_momentum_ratio)),
             brake_direction_weight=float(values.get('min_time_brake_direction_weight',
-                                                    d.brake_direction_weight)))
+                                                    d.brake_direction_weight)),
+            hold_tilt_rad=float(values.get('min_time_hold_tilt_rad', d.hold_tilt_rad)),
+            allocation_regularization=float(values.get('min_time_allocation_regularization',
+                                                       d.allocation_regularization)),
+            hold_rate_gain_1_s=float(values.get('min_time_hold_rate_gain_1_s',
+                                                d.hold_rate_gain_1_s)),
+            hold_angle_gain_1_s=float(values.get('min_time_hold_angle_gain_1_s',
+                                                 d.hold_angle_gain_1_s)))
         mpc = None
         if bool(values.get('min_time_tumble_mpc', True)):
             mpc = TumbleMpc(params)
@@ -308,6 +335,7 @@ class MinTimeController:
         self._splay_rad = None
         self.handed_over = None
         self.by_mpc = None
+        self._holding = False
         if self.mpc is not None:
             self.mpc.reset()
         self.allocator.reset()
@@ -315,13 +343,14 @@ class MinTimeController:
             self.fallback.reset(quat_xyzw)
 
     def _allocate(self, torque_nm, steering_rad, wheel_speed_rad_s,
-                  braking: bool = False, swinging: bool = False) -> AllocationResult:
+                  braking: bool = False, swinging: bool = False,
+                  holding: bool = False) -> AllocationResult:
         a = self.allocator
         g = self.gains
-        weight = (g.brake_direction_weight if braking else
+        weight = (1.0 if holding else g.brake_direction_weight if braking else
                   g.swing_direction_weight if swinging else g.direction_weight)
         r = weighted_allocation(self.params, torque_nm, steering_rad, wheel_speed_rad_s,
-                                weight, a.regularization,
+                                weight, g.allocation_regularization,
                                 a.speed_balance_gain, self._last_tau)
         self._last_tau = r.wheel_torque_nm.tolist()
         return r
@@ -458,6 +487,18 @@ class MinTimeController:
             np.asarray(steering_measured_rad, dtype=float)
         inertia = self._inertia(used)
         angle = float(math.hypot(e[0], e[1]))
+        if self._holding:
+            self._holding = angle <= 2.0 * g.hold_tilt_rad
+        else:
+            self._holding = (angle <= g.hold_tilt_rad and
+                             math.hypot(w[0], w[1]) <= g.hold_rate_gain_1_s * g.hold_tilt_rad)
+        if self._holding:
+            # the same rate loop as below, at the gains the IMU's noise allows
+            w_hold = g.hold_angle_gain_1_s * e - np.array([w[0], w[1], 0.0])
+            torque = inertia @ (g.hold_rate_gain_1_s * w_hold)
+            r = self._allocate(torque[:2], used, wheel_speed_rad_s, holding=True)
+            out = AttitudeOutput(e, w, torque, 0.0, 0.0, self._target)
+            return FreefallStep(out, r.wheel_torque_nm, self._target.copy(), used, r)
         axis = e / angle if angle > 1e-9 else np.zeros(3)
         # steering: axles parallel to the torque that turns the base about e
         if angle > g.steer_freeze_rad:
