@@ -160,6 +160,10 @@ class NodeProcess:
         return self.proc.wait(timeout=timeout_s)
 
     def kill(self) -> None:
+        """Stop the group as launch does: SIGINT, then SIGKILL if it is still there."""
+        stop_all([self])
+
+    def _sigkill(self) -> None:
         import signal
         if self.proc.poll() is None:
             try:
@@ -171,16 +175,46 @@ class NodeProcess:
         self._err.close()
 
 
+STOP_GRACE_S = 10.0
+"""How long stopped node processes get to leave after SIGINT (they shut down in well under
+1 s on a quiet machine) before SIGKILL. A node that leaves tells DDS discovery so; a
+SIGKILLed one stays discovered as a ghost for the lease (Fast DDS: 20 s), and a client of
+the next test's node of the same name may send its request to the ghost."""
+
+
+def stop_all(procs: list) -> None:
+    """SIGINT every process group at once, wait for each (``STOP_GRACE_S``), SIGKILL the rest."""
+    import signal
+    import time
+    for p in procs:
+        if p.proc.poll() is None:
+            try:
+                os.killpg(p.proc.pid, signal.SIGINT)
+            except ProcessLookupError:
+                pass
+    deadline = time.monotonic() + STOP_GRACE_S
+    for p in procs:
+        try:
+            p.proc.wait(timeout=max(0.0, deadline - time.monotonic()))
+        except Exception:       # subprocess.TimeoutExpired: SIGKILL below
+            pass
+        p._sigkill()
+
+
 class ParamProbe:
     """Reads the parameters in effect in other processes' nodes over their parameter services.
 
     The services are rcl_interfaces/srv/GetParameters, on a private context.
     """
 
+    RESEND_S = 5.0
+    """A request without an answer after this long is sent again (see :meth:`get`)."""
+
     def __init__(self) -> None:
         import rclpy
         from rclpy.context import Context
         from rclpy.executors import SingleThreadedExecutor
+        self.resends = 0
         self.context = Context()
         rclpy.init(context=self.context)
         self.node = rclpy.create_node('agro_param_probe', context=self.context)
@@ -204,11 +238,21 @@ class ParamProbe:
                 assert alive is None or alive(), f'{node_fqn} exited before serving'
                 assert time.monotonic() < deadline, f'{node_fqn}: no parameter service'
                 self.executor.spin_once(timeout_sec=0.1)
-            future = client.call_async(GetParameters.Request(names=list(names)))
-            while not future.done():
-                assert time.monotonic() < deadline, f'{node_fqn}: no answer'
+            # A ready service can still lose a request: ready means some server of that
+            # name matched, e.g. a killed process not yet out of discovery, or one whose
+            # reply writer has not matched this client yet. GetParameters is idempotent, so
+            # it is asked again after RESEND_S without an answer (the first answer wins).
+            futures = [client.call_async(GetParameters.Request(names=list(names)))]
+            sent = time.monotonic()
+            while not any(f.done() for f in futures):
+                assert time.monotonic() < deadline, \
+                    f'{node_fqn}: no answer to {len(futures)} requests'
+                if time.monotonic() - sent > self.RESEND_S:
+                    futures.append(client.call_async(GetParameters.Request(names=list(names))))
+                    sent = time.monotonic()
+                    self.resends += 1
                 self.executor.spin_once(timeout_sec=0.1)
-            values = future.result().values
+            values = next(f for f in futures if f.done()).result().values
             assert len(values) == len(names), (node_fqn, names)
             return {n: parameter_value_to_python(v) for n, v in zip(names, values)}
         finally:
@@ -237,8 +281,8 @@ def spawn(tmp_path):
     def start(cmd: list, label: str) -> NodeProcess:
         procs.append(NodeProcess(cmd, str(tmp_path), label))
         return procs[-1]
+    start.stop = stop_all           # spawn.stop([p, ...]): stop those at once
     try:
         yield start
     finally:
-        for p in procs:
-            p.kill()
+        stop_all(procs)

@@ -148,8 +148,7 @@ def _run_graph(describe, param_probe, spawn, tmp_path, graph_name, given, dict_s
                 beat_the_file.add((name, key))
         for key in rules:
             assert (name, key) in beat_the_file, (name, key)
-    for proc, *_ in plan:
-        proc.kill()
+    spawn.stop([proc for proc, *_ in plan])
     return checked, beat_the_file
 
 
