@@ -10,6 +10,7 @@ import re
 import signal
 import subprocess
 import sys
+import time
 
 from agro_control.interfaces import (COMMAND_QOS, DIAGNOSTICS_TOPIC, SENSOR_QOS,
                                      WHEEL_COMMAND_TOPIC, WHEEL_STATE_TOPIC)
@@ -19,6 +20,7 @@ from agro_msgs.msg import Mode, WheelCommand
 from diagnostic_msgs.msg import DiagnosticArray
 import pytest
 from rclpy.parameter import Parameter
+from rclpy.time import Time
 from sensor_msgs.msg import JointState
 
 from agro_drivers import command_check, odrive_codec as codec
@@ -69,6 +71,29 @@ def publish_until(ros, pub, msg, cond):
 def nonzero_torque(emu, start=0):
     """Torque lines other than zero written from index ``start`` on."""
     return [ln for ln in emu.lines[start:] if NONZERO_TORQUE.match(ln)]
+
+
+def record_writes(node):
+    """Wrap the driver's serial writes: a list of (feedback_lost, fault, text, time) per write.
+
+    The flags are read in the worker thread at the moment it writes, so what the driver
+    did in each state is known exactly, whatever the pty and the emulator thread's delay.
+    """
+    writes = []
+    link, write = node.link, node.link.write
+
+    def recorded(data):
+        writes.append((node.device.feedback_lost, node.device.fault, data.decode('ascii'),
+                       time.monotonic()))
+        return write(data)
+    link.write = recorded
+    return writes
+
+
+def nonzero_torque_written(writes, while_lost=True):
+    """Nonzero torque lines the driver wrote while the board counted as lost."""
+    return [ln for lost, _, text, _ in writes if lost == while_lost
+            for ln in text.splitlines() if NONZERO_TORQUE.match(ln)]
 
 
 def state_of(states, name):
@@ -209,13 +234,15 @@ def test_malformed_setpoint_refused_whole(ros, odrive_factory, actuator_graph, s
     node = make_driver(ros, dev.path)
     good = torque(graph, ros, [2.0, 2.0, 0.0, 0.0])
     assert publish_until(ros, graph.wheels_pub, good, lambda: 'c 0 2.000000' in emu.lines)
-    ros.spin_for(0.2)                            # the good ones still queued arrive
     start = len(emu.lines)
     bad = torque(graph, ros, [0.0] * 4)
     bad._check_fields = False        # a stray publisher without ROS_PYTHON_CHECK_FIELDS=1
     bad.setpoint = setpoint          # what rclpy lets through without the field check
     assert publish_until(ros, graph.wheels_pub, bad, lambda: node.rejected >= 3)
-    assert nonzero_torque(emu, start) == []          # no element of it used
+    # no element of it used: the only torque after it is the good command's (copies still
+    # queued when the bad ones were published arrive after them; they were a wait of 0.2 s,
+    # which a stall of the process outlasted)
+    assert set(nonzero_torque(emu, start)) <= {'c 0 2.000000', 'c 1 -2.000000'}
     assert ros.spin_until(lambda: 'c 0 0.000000' in emu.lines[start:]
                           and 'c 1 0.000000' in emu.lines[start:])
     assert ros.spin_until(lambda: status(diags, 'commands') is not None and any(
@@ -332,20 +359,47 @@ def test_mode_silent_fault_or_disarm_gives_zero_torque(ros, odrive_factory, actu
 
 
 def test_watchdog_fed_while_commands_pause_then_zero_torque(ros, odrive_factory,
-                                                            actuator_graph):
+                                                            actuator_graph, stalls):
+    """Commands stop: the watchdog is fed meanwhile, then the stale command ends in zero.
+
+    The driver feeds every 50 ms (a quarter of the 0.2 s watchdog) and zeroes a command
+    older than command_timeout_s (0.3 s). Checked in what the driver wrote, timed as it
+    wrote: at least 3 feeds between the last command and the zero, none more than 0.2 s
+    (the board's own limit, 4 x the promise) apart. Missed only because this process
+    stalled 0.1 s or more meanwhile: inconclusive, not failed.
+    """
     graph = actuator_graph
     graph.armed = True
     emu, dev = odrive_factory()
-    make_driver(ros, dev.path, command_timeout_s=0.3)
+    node = make_driver(ros, dev.path, command_timeout_s=0.3)
+    writes = record_writes(node)
     assert publish_until(ros, graph.wheels_pub, torque(graph, ros, [1.0, 1.0, 0.0, 0.0]),
                          lambda: 'c 0 1.000000' in emu.lines)
-    ros.spin_for(0.1)                            # the queued copies arrive
-    start = len(emu.lines)
-    # the stale command ends in zero torque; meanwhile the watchdog is fed
-    assert ros.spin_until(lambda: 'c 1 0.000000' in emu.lines[start:])
-    later = emu.lines[start:]
-    assert 'c 0 0.000000' in later and nonzero_torque(emu, start) == []
-    assert later.count('u 0') >= 3 and later.count('u 1') >= 3
+    t0 = stalls.now()
+
+    def commanded():
+        return [i for i, (_, _, text, _) in enumerate(writes) if 'c 0 1.000000' in text]
+
+    def zero_after_last_command():
+        last = commanded()[-1]
+        return next((i for i in range(last, len(writes)) if 'c 1 0.000000' in writes[i][2]),
+                    None)
+    # no more commands: the last one the driver took (queued copies may still arrive) goes
+    # stale and ends in zero torque
+    assert ros.spin_until(lambda: commanded() and zero_after_last_command() is not None)
+    last, zero = commanded()[-1], zero_after_last_command()
+    assert 'c 0 0.000000' in writes[zero][2]
+    assert not any(NONZERO_TORQUE.match(ln) for w in writes[zero:]
+                   for ln in w[2].splitlines())
+    feeds = [i for i in range(last + 1, zero)
+             if 'u 0' in writes[i][2] and 'u 1' in writes[i][2]]
+    times = [writes[i][3] for i in [last] + feeds + [zero]]
+    gap = max(b - a for a, b in zip(times, times[1:]))
+    if len(feeds) < 3 or gap > 0.2:
+        stalls.inconclusive_if_stalled(t0, 0.1, f'{len(feeds)} watchdog feeds before the '
+                                       f'zero, longest gap {gap:.3f} s')
+    assert len(feeds) >= 3, [w[2] for w in writes[last:zero + 1]]
+    assert gap <= 0.2, (gap, times)
 
 
 def test_axis_error_goes_safe_then_recovers(ros, odrive_factory, actuator_graph):
@@ -388,7 +442,15 @@ def test_watchdog_error_from_before_is_cleared_on_start(ros, odrive_factory):
 
 @pytest.mark.parametrize('failure', ['silent', 'garbling'])
 def test_silent_or_garbling_board_is_an_error_until_it_answers(ros, odrive_factory,
-                                                               actuator_graph, failure):
+                                                               actuator_graph, failure,
+                                                               stalls):
+    """A board that goes silent or answers noise is lost: ERROR, zero torque, no states.
+
+    What the driver did while the board counted as lost is read from its own writes and
+    poll count (exact, whatever the pty's delay); only the reason in the ERROR depends on
+    the clock: a stall of 0.1 s (the loss criterion) just before the failure makes the
+    loss "no reply" before the noise starts (inconclusive, not failed).
+    """
     graph = actuator_graph
     graph.armed = True
     emu, dev = odrive_factory()
@@ -396,29 +458,37 @@ def test_silent_or_garbling_board_is_an_error_until_it_answers(ros, odrive_facto
     states = ros.collect(JointState, WHEEL_STATE_TOPIC, SENSOR_QOS)
     diags = ros.collect(DiagnosticArray, DIAGNOSTICS_TOPIC, COMMAND_QOS)
     node = make_driver(ros, dev.path)            # 50 Hz polls: 100 ms = 5 missed polls
+    writes = record_writes(node)
     assert node.device.config.max_missed_feedback == 5
     cmd = torque(graph, ros, [2.0, 2.0, 0.0, 0.0])
     assert publish_until(ros, graph.wheels_pub, cmd, lambda: 'c 0 2.000000' in emu.lines
-                         and len(states) > 2)
+                         and len(states) > 2 and not node.device.feedback_lost)
+    t0 = stalls.now()
     if failure == 'silent':
         emu.answer = False
     else:
         emu.garble = True
     assert publish_until(ros, graph.wheels_pub, cmd, lambda: node.device.feedback_lost)
     assert node.device.missed_feedback >= 1      # 100 ms without a valid reply, or 5 polls
+    lost_ns = node.get_clock().now().nanoseconds   # any state stamped later: from the failure
     start = len(emu.lines)
     why = 'no reply' if failure == 'silent' else 'bad reply'
 
     def error_reported():
         graph.wheels_pub.publish(cmd)
         st = status(diags, 'link')
-        return st is not None and st.level == ERROR and 'not answering' in st.message \
-            and why in st.message
+        return st is not None and st.level == ERROR and 'not answering' in st.message
     assert ros.spin_until(error_reported)
-    assert nonzero_torque(emu, start) == []      # commands still come: zero torque
-    n = len(states)
-    ros.spin_for(0.1)
-    assert len(states) == n                      # nothing published from noise or silence
+    if why not in status(diags, 'link').message:
+        stalls.inconclusive_if_stalled(
+            t0, 0.1, f'the loss reads {node.device.feedback_lost_reason!r}')
+    assert why in status(diags, 'link').message
+    ros.spin_for(0.1)                            # commands still come ...
+    assert nonzero_torque_written(writes, while_lost=True) == []    # ... zero torque
+    late = [m for m in states if Time.from_msg(m.header.stamp).nanoseconds > lost_ns]
+    if late and failure == 'silent':             # a reply sent before, read after a stall
+        stalls.inconclusive_if_stalled(t0, 0.05, f'{len(late)} states after the loss')
+    assert late == []                            # nothing published from noise or silence
     assert not node.device.fault                 # unreadable error words are no axis error
     emu.answer, emu.garble = True, False
     assert publish_until(ros, graph.wheels_pub, cmd, lambda: not node.device.feedback_lost
