@@ -41,8 +41,16 @@ def bridge_with_arm_switch_off(ros, sbus_device):
     return src, arm, twists, make_bridge(ros, dev.path)
 
 
+SILENCE_TIMEOUT_S = 1.0
+"""The bridge's timeout_s in these tests. SBUS sends a frame every 7-20 ms and the default
+is 0.1 s; a stall of this test process that long made a spurious outage (a disarm, and the
+switch must go off and on again), which broke the arming sequences under load. Only
+test_silent_receiver_times_out_then_recovers_from_unplug is about the silence, and it
+waits for the event, whatever the timeout."""
+
+
 def make_bridge(ros, port, **params):
-    base = {'port': str(port), 'timeout_s': 0.1, 'check_period_s': 0.01,
+    base = {'port': str(port), 'timeout_s': SILENCE_TIMEOUT_S, 'check_period_s': 0.01,
             'diagnostics_period_s': 0.1}
     base.update(params)
     return ros.add(RcBridge(context=ros.context, parameter_overrides=[
@@ -70,8 +78,9 @@ def test_arm_switch_edges_call_the_arm_service(ros, sbus_device):
     src, dev = sbus_device
     arm = ArmService(ros)
     src.channels[ARM_CH] = HIGH                  # on at start: must not arm
-    make_bridge(ros, dev.path)
-    ros.spin_for(0.3)
+    node = make_bridge(ros, dev.path)
+    assert ros.spin_until(lambda: node.logic.frames > 20)   # 0.2 s of frames, switch on
+    ros.spin_for(0.1)                            # an arm request would be served by now
     assert arm.requests == []
     src.channels[ARM_CH] = LOW
     assert ros.spin_until(lambda: arm.requests == [False])   # on -> off: disarm
@@ -82,15 +91,21 @@ def test_arm_switch_edges_call_the_arm_service(ros, sbus_device):
 
 
 @pytest.mark.parametrize('flag', [0x08, 0x04], ids=['failsafe', 'frame_lost'])
-def test_failsafe_and_lost_frames_zero_twist_and_disarm(ros, sbus_device, flag):
-    src, arm, twists, _ = bridge_with_arm_switch_off(ros, sbus_device)
-    ros.spin_for(0.1)
+def test_failsafe_and_lost_frames_zero_twist_and_disarm(ros, sbus_device, flag, stalls):
+    src, arm, twists, node = bridge_with_arm_switch_off(ros, sbus_device)
+    t0 = stalls.now()
+
+    def expect(ok, what):
+        # a stall as long as the silence timeout is a (real) outage the test did not make
+        stalls.expect(ok, t0, SILENCE_TIMEOUT_S, f'{what}; arm requests {arm.requests}, '
+                      f'outages {node.logic.outages} ({node.logic.outage_reason})')
+    assert ros.spin_until(lambda: node.logic.link_ok)   # it has seen the switch off
     src.channels[ARM_CH] = HIGH                  # armed with the sticks centred
-    assert ros.spin_until(lambda: arm.requests == [True])
+    expect(ros.spin_until(lambda: arm.requests == [True]), 'armed')
     src.channels[1] = HIGH
-    assert ros.spin_until(lambda: twists[-1].linear.x > 1.0)
+    expect(ros.spin_until(lambda: twists[-1].linear.x > 1.0), 'driving')
     src.flags = flag                             # sticks still say "full forward"
-    assert ros.spin_until(lambda: arm.requests == [True, False])
+    expect(ros.spin_until(lambda: arm.requests == [True, False]), 'disarmed')
     assert ros.spin_until(lambda: twists[-1].linear.x == 0.0)
     n = len(twists)
     ros.spin_for(0.1)
@@ -98,18 +113,18 @@ def test_failsafe_and_lost_frames_zero_twist_and_disarm(ros, sbus_device, flag):
     src.flags = 0                                # link back, switch still on: no re-arm
     assert ros.spin_until(lambda: twists[-1].linear.x > 1.0)
     ros.spin_for(0.1)
-    assert arm.requests == [True, False]
+    expect(arm.requests == [True, False], 'not re-armed')
     src.channels[ARM_CH] = LOW                   # on -> off: a (harmless) disarm
-    assert ros.spin_until(lambda: arm.requests == [True, False, False])
+    expect(ros.spin_until(lambda: arm.requests == [True, False, False]), 'switched off')
     src.channels[1] = 992                        # sticks centred, switch toggled: arms again
     src.channels[ARM_CH] = HIGH
-    assert ros.spin_until(lambda: arm.requests == [True, False, False, True])
+    expect(ros.spin_until(lambda: arm.requests == [True, False, False, True]), 'armed again')
 
 
 def test_silent_receiver_times_out_then_recovers_from_unplug(ros, sbus_device):
     src, arm, twists, node = bridge_with_arm_switch_off(ros, sbus_device)
     dev = sbus_device[1]
-    ros.spin_for(0.1)
+    assert ros.spin_until(lambda: node.logic.link_ok)   # it has seen the switch off
     src.channels[ARM_CH] = HIGH
     assert ros.spin_until(lambda: arm.requests == [True])
     src.channels[1] = HIGH
@@ -144,8 +159,8 @@ def test_disarm_retried_until_the_service_accepts(ros, sbus_device):
     src, dev = sbus_device
     arm = ArmService(ros, accept=False)
     src.channels[ARM_CH] = LOW
-    make_bridge(ros, dev.path)
-    ros.spin_for(0.1)
+    node = make_bridge(ros, dev.path)
+    assert ros.spin_until(lambda: node.logic.link_ok)   # it has seen the switch off
     src.channels[ARM_CH] = HIGH
     assert ros.spin_until(lambda: arm.requests == [True])
     ros.spin_for(0.1)
@@ -181,8 +196,8 @@ def test_stick_inside_the_deadband_counts_as_neutral(ros, sbus_device):
     arm = ArmService(ros)
     src.channels[ARM_CH] = LOW
     src.channels[1] = 992 + 30                   # 3.7 % of full stick, deadband 5 %
-    make_bridge(ros, dev.path)
-    ros.spin_for(0.1)
+    node = make_bridge(ros, dev.path)
+    assert ros.spin_until(lambda: node.logic.link_ok)   # it has seen the switch off
     src.channels[ARM_CH] = HIGH
     assert ros.spin_until(lambda: arm.requests == [True])
 
