@@ -348,7 +348,7 @@ def test_zero_quaternion_marks_the_orientation_not_fresh(ros, um7_device):
     assert _rpy(imu[-1])[1] == pytest.approx(math.radians(-20.0), abs=1e-4)
 
 
-def test_orientation_that_stops_coming_is_not_republished(ros, um7_device):
+def test_orientation_that_stops_coming_is_not_republished(ros, um7_device, stalls):
     emu, dev = um7_device
     all_packets = emu.packets
 
@@ -360,9 +360,20 @@ def test_orientation_that_stops_coming_is_not_republished(ros, um7_device):
     imu = ros.collect(Imu, IMU_TOPIC, SENSOR_QOS)
     node = make_driver(ros, dev.path, orientation_timeout_s=0.05)
     assert ros.spin_until(lambda: len(imu) > 3 and imu[-1].orientation_covariance[0] > 0)
+    stale = node.core.stale_orientations    # a stall over 50 ms makes some before this
+    t0 = stalls.now()
     emu.packets = without_quaternion
-    assert ros.spin_until(lambda: node.core.stale_orientations >= 5)
-    assert imu[-1].orientation_covariance[0] == -1.0
+    assert ros.spin_until(lambda: node.core.stale_orientations >= stale + 5)
+    # the samples counted stale reach the probe after the driver counted them: wait for
+    # them (the event), then every later one must be stale too, never the last good one
+    assert ros.spin_until(lambda: imu[-1].orientation_covariance[0] == -1.0)
+    n = len(imu)
+    assert ros.spin_until(lambda: len(imu) >= n + 5)
+    covariances = [m.orientation_covariance[0] for m in imu[n:]]
+    # a stall over the 50 ms timeout before the last quaternions were read made a stale
+    # sample before them (inconclusive)
+    stalls.expect(covariances == [-1.0] * len(covariances), t0, 0.05,
+                  f'orientation covariances after the first stale sample: {covariances}')
     assert node.core.zero_quaternions == 0
 
 
