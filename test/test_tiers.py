@@ -13,6 +13,8 @@ import re
 import subprocess
 import sys
 
+import pytest
+
 REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
 
@@ -24,24 +26,48 @@ def _quick_expr() -> str:
     return m.group(1)
 
 
-def _collect(*args: str) -> list[str]:
+DUMP_PLUGIN = """
+import os
+
+
+def pytest_collection_finish(session):
+    with open(os.environ['AGRO_TIERS_OUT'], 'w') as f:
+        for item in session.items:
+            marks = sorted({m.name for m in item.iter_markers()}
+                           & {'node', 'process', 'graph', 'slow'})
+            f.write(item.nodeid + ' ' + ','.join(marks) + '\\n')
+"""
+
+
+def _collect(tmp_path, *args: str) -> dict[str, set[str]]:
+    """Return {nodeid: tier marks} of what pytest collects with ``args``."""
+    tmp_path.mkdir(exist_ok=True)
+    (tmp_path / 'tiers_dump.py').write_text(DUMP_PLUGIN)
+    env = dict(os.environ, AGRO_TIERS_OUT=str(tmp_path / 'tiers.txt'),
+               PYTHONPATH=f"{tmp_path}{os.pathsep}{os.environ.get('PYTHONPATH', '')}")
     r = subprocess.run([sys.executable, '-m', 'pytest', '-c', os.path.join(REPO, 'pytest.ini'),
-                        '--collect-only', '-q', '-p', 'no:randomly', *args],
-                       cwd=REPO, capture_output=True, text=True, timeout=600)
+                        '--collect-only', '-q', '-p', 'tiers_dump', *args],
+                       cwd=REPO, capture_output=True, text=True, timeout=600, env=env)
     assert r.returncode == 0, r.stdout[-3000:] + r.stderr[-3000:]
-    return [ln for ln in r.stdout.splitlines() if '::' in ln]
+    out = {}
+    for line in (tmp_path / 'tiers.txt').read_text().splitlines():
+        nodeid, _, marks = line.rpartition(' ')
+        out[nodeid] = set(marks.split(',')) - {''}
+    return out
 
 
-def test_quick_tier_selects_no_node_process_or_graph_test():
+# collects the whole suite twice in a pytest process of its own: about 40 s each on the
+# loaded 2-core machine, more than the 120 s limit allows for both
+@pytest.mark.timeout(400)
+def test_quick_tier_selects_no_node_process_or_graph_test(tmp_path):
     quick = _quick_expr()
     for mark in ('node', 'process', 'graph', 'slow'):
         assert f'not {mark}' in quick, quick
-    selected = set(_collect('-m', quick))
-    marked = set(_collect('-m', 'node or process or graph or slow'))
-    everything = set(_collect())
+    everything = _collect(tmp_path)
+    selected = set(_collect(tmp_path / 'quick', '-m', quick))
     assert len(selected) > 200, len(selected)
-    assert selected.isdisjoint(marked)
-    assert selected | marked == everything
+    assert all(not everything[t] for t in selected)
+    assert {t for t, marks in everything.items() if not marks} == selected
     files = {t.split('::')[0] for t in selected}
     # node processes, whole graphs, in-process nodes: never in the quick tier
     for path in ('test/test_rcl_params.py', 'test/test_throws.py', 'test/test_shutdown.py',
