@@ -13,6 +13,7 @@ import dataclasses
 import numpy as np
 import pytest
 from rclpy.executors import SingleThreadedExecutor
+from rclpy.time import Time
 from sensor_msgs.msg import Imu
 
 from agro_bringup import graph
@@ -45,11 +46,13 @@ def test_a_free_running_sim_gives_every_sample_to_a_subscriber_in_its_process(na
         got = []
         probe.create_subscription(Imu, io.IMU_TOPIC, got.append, io.SENSOR_QOS)
         runner.spin_until(lambda: len(got) >= 5, timeout_s=30.0)
-        n0, g0 = sim.sample_count, len(got)
-        runner.spin_for(1.0)
-        published = sim.sample_count - n0
-        assert published > 50
-        assert abs((len(got) - g0) - published) <= 5, (len(got) - g0, published)
+        g0 = len(got)
+        # 100 samples, however long the machine takes (it asserted > 50 in 1 s of wall
+        # time, a speed check that failed at load 10-18: 18 and 40); then every one of
+        # them reached the subscriber: their stamps (sim time = count x period) have no gap
+        assert runner.spin_until(lambda: len(got) >= g0 + 100, timeout_s=120.0)
+        stamps = np.array([Time.from_msg(m.header.stamp).nanoseconds for m in got[g0:]])
+        assert (np.diff(stamps) == sim.imu_period_ns).all(), np.unique(np.diff(stamps))
 
 
 def test_a_throw_is_the_same_on_either_executor(monkeypatch):
