@@ -17,6 +17,9 @@ from typing import Any
 import pytest
 
 TIMEOUT_S = 300.0
+# Whole throws through agro CLI processes took up to 110 s per test at load 15 here, close
+# to the suite's 120 s; each subprocess has its own TIMEOUT_S, so the test's is above it.
+pytestmark = pytest.mark.timeout(2 * TIMEOUT_S)
 IMU_PERIOD_S = 0.005
 
 

@@ -56,6 +56,8 @@ def test_launch_file_starts_the_graph_table(describe, graph_name):
     assert len({e['name'] for e in entries}) == len(entries)
 
 
+# every node of a graph started as a process, one after another: 48 s at load 15 here
+@pytest.mark.timeout(400)
 @pytest.mark.parametrize('graph_name', sorted(LAUNCH_FILES))
 def test_every_node_process_refuses_a_wrong_length_array(describe, graph_name):
     """Every launched node gets ROS_PYTHON_CHECK_FIELDS=1, so a bad array assignment fails.

@@ -55,6 +55,7 @@ def test_a_free_running_sim_gives_every_sample_to_a_subscriber_in_its_process(na
         assert (np.diff(stamps) == sim.imu_period_ns).all(), np.unique(np.diff(stamps))
 
 
+@pytest.mark.timeout(400)    # two whole throws: 60 s at load 15 here, half the suite's 120 s
 def test_a_throw_is_the_same_on_either_executor(monkeypatch):
     opts = dataclasses.replace(ThrowOptions.of('drop'), after_touchdown_s=0.3)
     runs = {}

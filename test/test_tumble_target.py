@@ -66,6 +66,7 @@ def verdicts(tmp_path_factory):
         mp.undo()
 
 
+@pytest.mark.timeout(400)    # its fixture sweeps every cell: 58 s at load 15 here
 def test_every_tumble_cell_is_judged(verdicts):
     assert len(verdicts) == 60
     assert sum(r['leaves_time'] is True for r in verdicts) == 49

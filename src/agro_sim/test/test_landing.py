@@ -207,6 +207,8 @@ SPLITS = {
 }
 
 
+# 89 s at load 15 here (a whole flight stepped several ways), near the suite's 120 s
+@pytest.mark.timeout(400)
 @pytest.mark.parametrize('name', ['drop', 'ledge', 'pad-drop'])
 def test_kernel_results_do_not_depend_on_how_the_steps_are_split(name):
     """600 steps give the same bits in two calls, one step per call and threaded.
