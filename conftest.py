@@ -15,7 +15,7 @@ without ``process`` that starts a node or CLI process, or without ``graph`` that
 (``-m "not node and not process and not graph and not slow"``) cannot silently run one.
 
 The stall monitor (:class:`StallMonitor`, fixture ``stalls``) is a thread that wakes every
-5 ms and records every gap longer than 50 ms between its wake-ups: the time the process
+5 ms and records every gap longer than 20 ms between its wake-ups: the time the process
 (or its interpreter lock) was not available. A test that must check a real-time deadline
 on the wall clock asks it afterwards whether the machine stalled during the check
 (``stalls.inconclusive_if_stalled(t0, budget_s, what)``); if so the test is skipped as
@@ -55,6 +55,8 @@ MARKS: dict[str, tuple[str, ...]] = {
     'src/agro_control/test/test_nodes.py': ('node',),
     'src/agro_control/test/test_tumble_mpc.py': ('slow',),
     'src/agro_sim/test/test_sim_node.py': ('node',),
+    'src/agro_sim/test/test_sim_node.py::test_a_bad_parameter_ends_the_sim_process': ('process',),
+    'src/agro_sim/test/test_sim_node.py::test_a_paced_sim_process_stops_cleanly': ('process',),
     'src/agro_sim/test/test_landing.py': ('slow',),
     'src/agro_sim/test/test_scenarios.py::test_the_swing_integrates': ('slow',),
     'src/agro_bringup/test/test_metrics.py::test_a_long_bag_keeps_only': ('slow',),
@@ -208,12 +210,16 @@ def pytest_runtest_makereport(item, call):
 class StallMonitor:
     """A thread measuring how long this process could not run Python (gaps between wake-ups).
 
-    Records ``(start, end)`` monotonic times of every gap over ``threshold_s``.
+    Records ``(start, end)`` monotonic times of every gap over ``threshold_s`` (the last
+    20000), and counts those over ``report_s`` for the session summary.
     """
 
-    def __init__(self, period_s: float = 0.005, threshold_s: float = 0.05) -> None:
-        self.period_s, self.threshold_s = period_s, threshold_s
+    def __init__(self, period_s: float = 0.005, threshold_s: float = 0.02,
+                 report_s: float = 0.05) -> None:
+        self.period_s, self.threshold_s, self.report_s = period_s, threshold_s, report_s
         self.gaps: list[tuple[float, float]] = []
+        self.reported = 0
+        self.longest_s = 0.0
         self._lock = threading.Lock()
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._run, name='stall-monitor', daemon=True)
@@ -223,19 +229,28 @@ class StallMonitor:
         last = _monotonic()
         while not self._stop.wait(self.period_s):
             now = _monotonic()
-            if now - last - self.period_s > self.threshold_s:
+            gap = now - last - self.period_s
+            if gap > self.threshold_s:
                 with self._lock:
                     self.gaps.append((last, now))
-                    del self.gaps[:-10000]
+                    del self.gaps[:-20000]
+                    self.reported += gap > self.report_s
+                    self.longest_s = max(self.longest_s, gap)
             last = now
 
-    def worst_since(self, t0: float, t1: Optional[float] = None) -> float:
-        """Longest stall [s] overlapping ``[t0, t1]`` (``t1`` default: now)."""
+    def _overlaps(self, t0: float, t1: Optional[float]) -> list[float]:
         t1 = _monotonic() if t1 is None else t1
         with self._lock:
             gaps = list(self.gaps)
-        return max((min(b, t1) - max(a, t0) for a, b in gaps if b > t0 and a < t1),
-                   default=0.0)
+        return [min(b, t1) - max(a, t0) for a, b in gaps if b > t0 and a < t1]
+
+    def worst_since(self, t0: float, t1: Optional[float] = None) -> float:
+        """Longest stall [s] overlapping ``[t0, t1]`` (``t1`` default: now)."""
+        return max(self._overlaps(t0, t1), default=0.0)
+
+    def lost_since(self, t0: float, t1: Optional[float] = None) -> float:
+        """Wall time [s] in ``[t0, t1]`` spent in stalls over ``threshold_s``."""
+        return sum(self._overlaps(t0, t1))
 
     def stop(self) -> None:
         self._stop.set()
@@ -266,6 +281,20 @@ class Stalls:
         if not ok:
             self.inconclusive_if_stalled(t0, budget_s, what)
         assert ok, what
+
+    def inconclusive_if_starved(self, t0: float, share: float, what: str) -> None:
+        """Skip (inconclusive) if stalls took ``share`` or more of the wall time since ``t0``.
+
+        For a rate the code must keep against the wall clock (a paced simulator): a process
+        that ran less than ``1 - share`` of the time cannot keep it.
+        """
+        span = _monotonic() - t0
+        lost = self.monitor.lost_since(t0)
+        if span > 0 and lost / span >= share:
+            line = (f'inconclusive: {what}; this process stalled {lost:.2f} s of the '
+                    f'{span:.2f} s (>= {share:.0%})')
+            Stalls.inconclusive.append(f'{self.nodeid}: {line}')
+            pytest.skip(line)
 
     def inconclusive_if_stalled(self, t0: float, budget_s: float, what: str) -> None:
         """Skip (inconclusive) if the process stalled ``budget_s`` or more since ``t0``.
@@ -305,10 +334,9 @@ def stalls(request) -> Stalls:
 def pytest_terminal_summary(terminalreporter, exitstatus, config):
     if _MONITOR is None:
         return
-    gaps = [b - a for a, b in _MONITOR.gaps]
     terminalreporter.write_line(
-        f'stall monitor: {len(gaps)} stalls over {_MONITOR.threshold_s * 1e3:.0f} ms, '
-        f'longest {max(gaps, default=0.0):.2f} s; wall-clock checks inconclusive: '
+        f'stall monitor: {_MONITOR.reported} stalls over {_MONITOR.report_s * 1e3:.0f} ms, '
+        f'longest {_MONITOR.longest_s:.2f} s; wall-clock checks inconclusive: '
         f'{len(Stalls.inconclusive)}')
     for line in Stalls.inconclusive:
         terminalreporter.write_line(f'  {line}')

@@ -319,16 +319,27 @@ def test_huge_cmd_vel_never_gives_a_nan_wheel_setpoint(graph, vx, vy, wz):
         assert all(math.isfinite(v) for v in m.angle)
 
 
-def test_a_cmd_vel_flood_does_not_fault_the_mode_manager(graph):
-    """1000 /cmd_vel between two IMU samples, again and again, on one executor."""
+def test_a_cmd_vel_flood_does_not_fault_the_mode_manager(graph, stalls):
+    """1000 /cmd_vel between two IMU samples, again and again, on one executor.
+
+    With the default 40 ms IMU timeout, on the wall clock: a stall of the process that long
+    (seen at load 15: the arm refused with "no IMU data") is inconclusive, not a failure.
+    """
     from agro_msgs.msg import Mode
-    graph.start(armed=True, imu_timeout_s=None)   # the default 40 ms
+    t0 = stalls.now()
+    graph.start(armed=False, imu_timeout_s=None)   # the default 40 ms
+    reply = graph.arm(True)
+    stalls.expect(reply.success, t0, 0.04, f'arm refused: {reply.message}')
+    armed = graph.ros.spin_until(lambda: graph.modes[-1].armed and
+                                 graph.controller.machine.armed, step=graph.sample)
+    stalls.expect(armed, t0, 0.04, f'not armed: {graph.modes[-1].reason}')
     twist = graph.twist(vx=0.5)
     for _ in range(20):
         for _ in range(1000):
             graph.cmd_vel_pub.publish(twist)
         graph.sample()
-    assert all(m.state != Mode.FAULT for m in graph.modes), graph.modes[-1].reason
+    faults = [m.reason for m in graph.modes if m.state == Mode.FAULT]
+    stalls.expect(not faults, t0, 0.04, f'FAULT: {faults[:1]}')
 
 
 def test_arming_needs_neutral_sticks(graph):

@@ -169,7 +169,7 @@ def test_lockstep_waits_for_the_answers_to_each_imu_sample(ctx, rtf):
         close(ex, sim, probe, ctl.node)
 
 
-def test_paced_sim_keeps_the_wall_clock_from_its_own_thread(ctx):
+def test_paced_sim_keeps_the_wall_clock_from_its_own_thread(ctx, stalls):
     """``real_time_factor`` 1: sim time follows wall time, published by the sim's own thread.
 
     Also while the sim's executor is not spinning at all; ``destroy_node`` stops and joins
@@ -186,11 +186,16 @@ def test_paced_sim_keeps_the_wall_clock_from_its_own_thread(ctx):
         assert spin_until(ex, lambda: sim.started)   # its executor starts it, then rests
         assert spin_until(other, lambda: len(got) >= 5)
         n = len(got)
+        t0 = stalls.now()
         spinning.spin_for(other, 1.0)                # only the probe's executor spins
         wall, stamps = np.array(got[n:]).T
+        ratio = (stamps[-1] - stamps[0]) / (wall[-1] - wall[0])
+        if len(stamps) <= 100 or not 0.5 < ratio < 1.5:
+            # a process that could run less than half of that second cannot keep pace
+            # (seen at load 15: 56 samples, ratio 0.33)
+            stalls.inconclusive_if_starved(t0, 0.5, f'{len(stamps)} samples, ratio {ratio:.2f}')
         assert len(stamps) > 100
         assert np.all(np.diff(stamps) > 0)
-        ratio = (stamps[-1] - stamps[0]) / (wall[-1] - wall[0])
         assert 0.5 < ratio < 1.5, ratio               # free-running it is 4-12 here
     finally:
         sim.destroy_node()
