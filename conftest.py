@@ -12,7 +12,7 @@ They are given by the fixtures a test uses and by :data:`MARKS` (per file or per
 checked while the tests run: a test without ``node`` that initialises an rclpy Context,
 without ``process`` that starts a node or CLI process, or without ``graph`` that builds a
 ``GraphRunner`` fails with a line saying which mark it lacks. So ``./agro test --quick``
-(``-m "not node and not process and not graph and not slow"``) cannot silently run one.
+(the ``-m`` expression in the agro script's run_tests) cannot silently run one.
 
 The stall monitor (:class:`StallMonitor`, fixture ``stalls``) is a thread that wakes every
 5 ms and records every gap longer than 20 ms between its wake-ups: the time the process
@@ -35,9 +35,6 @@ import pytest
 
 _monotonic = time.monotonic
 """The monitor's clock (a test may monkeypatch time.monotonic; the monitor must not see it)."""
-
-QUICK_EXPR = 'not node and not process and not graph and not slow'
-"""What ``./agro test --quick`` selects (``-m``)."""
 
 TIER_MARKS = ('node', 'process', 'graph', 'slow')
 
