@@ -66,19 +66,22 @@ run_one() {  # run_one INDEX KIND
   (cd "$CLONE" && ./agro test >"$log" 2>&1) || rc=$?
   dur=$(($(date +%s) - t))
   l1="$(load)"
+  # (|| true: grep finds nothing in a green run's failures, and set -e/pipefail would end the
+  # script there)
   summary="$(grep -E '^=+ .*(passed|failed|error).* in [0-9.]+s' "$log" | tail -n 1 |
-    sed -E 's/^=+ //; s/ =+$//')"
+    sed -E 's/^=+ //; s/ =+$//' || true)"
   [ -n "$summary" ] || summary="no pytest summary (exit $rc; crashed? see the log's tail)"
   failed="$(grep -E '^(FAILED|ERROR) ' "$log" | sed -E 's/^(FAILED|ERROR) //; s/ - .*//' |
-    paste -sd ';' - | sed 's/;/; /g')"
-  inconc="$(sed -nE 's/.*wall-clock checks inconclusive: ([0-9]+).*/\1/p' "$log" | tail -n 1)"
+    paste -sd ';' - | sed 's/;/; /g' || true)"
+  inconc="$(sed -nE 's/.*wall-clock checks inconclusive: ([0-9]+).*/\1/p' "$log" | tail -n 1 ||
+    true)"
   inconc="${inconc:-0}"
   INCONCLUSIVE_ALL=$((INCONCLUSIVE_ALL + inconc))
   local verdict=pass
+  mkdir -p "$REPO/log" && cp "$log" "$REPO/log/flake_check_run_$i.log" || true
   if [ "$rc" -ne 0 ]; then
     verdict=FAIL
     FAILED_RUNS=$((FAILED_RUNS + 1))
-    cp "$log" "$REPO/log/flake_check_run_$i.log" 2>/dev/null || true
     [ -n "$failed" ] || failed="$(tail -n 3 "$log" | tr '\n' ' ')"
   fi
   say "run $i ($kind): $verdict in ${dur} s, $summary, inconclusive $inconc, load $l0 -> $l1"
@@ -123,7 +126,7 @@ mkdir -p "$(dirname "$OUT")"
   echo "|---|---|---|---|---|---|---|---|"
   printf '%s\n' "${ROWS[@]+"${ROWS[@]}"}"
   echo
-  echo "Logs of failed runs: log/flake_check_run_<run>.log (not committed)."
+  echo "Logs of the runs: log/flake_check_run_<run>.log (not committed)."
 } >"$OUT"
 say "tally: $GREEN of $TOTAL green (inconclusive checks: $INCONCLUSIVE_ALL); wrote $OUT"
 [ "$FAILED_RUNS" -eq 0 ]
