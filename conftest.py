@@ -84,6 +84,13 @@ MARKS: dict[str, tuple[str, ...]] = {
     'test/test_tumble_floor.py': ('slow',),
     'test/test_tumble_target.py': ('node', 'graph', 'slow'),
     'test/test_tiers.py': ('process', 'slow'),
+    'test/test_ground_turn.py': ('node', 'graph'),
+    'test/test_startup_signals.py': ('slow',),
+    'src/agro_bringup/test/test_envelope_dask.py': ('process', 'slow'),
+    'src/agro_bringup/test/test_envelope_inputs.py::test_no_worker_outlives': ('process',),
+    'src/agro_drivers/test/test_odrive_recovery.py': ('node',),
+    'src/agro_drivers/test/test_odrive_recovery.py::test_a_sigstopped': ('process',),
+    'src/agro_drivers/test/test_rogue.py': ('node', 'process', 'slow'),
 }
 
 REPO = os.path.dirname(os.path.abspath(__file__))

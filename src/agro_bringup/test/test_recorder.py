@@ -1,5 +1,6 @@
 """The recorder node in-process: what it records, with which QoS and which clock."""
 import os
+import time
 
 from agro_bringup.bag import BagReader
 from agro_bringup.metrics import SERIES_TOPICS
@@ -233,7 +234,11 @@ def test_a_full_disk_is_logged_once_per_state_change(tmp_path, graph, spin_until
     capfd.readouterr()
     try:
         os.dup2(full, fd)                        # the disk is full from now on
-        publish_while_spinning(1.0)              # tens of flushes
+        # until several flushes have failed (an event, not a time: a loaded machine runs
+        # fewer flush timers per second), at most 10 s
+        deadline = time.monotonic() + 10.0
+        while rec.write_failures < 3 and time.monotonic() < deadline:
+            publish_while_spinning(0.1)
     finally:
         os.dup2(saved, fd)                       # space again
         os.close(saved)
