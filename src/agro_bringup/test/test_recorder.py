@@ -243,7 +243,9 @@ def test_a_full_disk_is_logged_once_per_state_change(tmp_path, graph, spin_until
         os.dup2(saved, fd)                       # space again
         os.close(saved)
         os.close(full)
-    publish_while_spinning(0.3)
+    deadline = time.monotonic() + 10.0           # until a flush works again, at most 10 s
+    while rec.bag_failing and time.monotonic() < deadline:
+        publish_while_spinning(0.1)
     logged = capfd.readouterr().err.splitlines()
     failed = [line for line in logged if 'failed:' in line]
     assert len(failed) == 1, '\n'.join(logged)

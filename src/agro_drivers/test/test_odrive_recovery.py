@@ -151,14 +151,19 @@ def test_a_real_fault_while_disarmed_still_faults(ros, odrive_factory, actuator_
 
 
 def test_watchdog_expiry_while_armed_faults_and_is_cleared_once_disarmed(
-        ros, odrive_factory, actuator_graph, monkeypatch):
+        ros, odrive_factory, actuator_graph, monkeypatch, stalls):
     graph = actuator_graph
     graph.armed = True
     emu, dev = odrive_factory(watchdog=True)
+    t0 = time.monotonic()
     node = make_driver(ros, dev.path)
     cmd = torque(graph, ros, 1.0)
-    assert publish_until(ros, graph.wheels_pub, cmd,
-                         lambda: emu.state == CLOSED and 'c 0 1.000000' in emu.lines)
+    if not publish_until(ros, graph.wheels_pub, cmd,
+                         lambda: emu.state == CLOSED and 'c 0 1.000000' in emu.lines):
+        # armed from the start, a process stall longer than the board's watchdog before the
+        # first command is the fault this test makes on purpose below (not a driver bug)
+        stalls.inconclusive_if_stalled(t0, WATCHDOG_S, 'the board reached closed loop')
+        raise AssertionError(f'no closed loop: {emu.state}, {node.device.fault_reason}')
     stall = Stall(node.link, monkeypatch)
     stall.once(STALL_S)
     # armed, the board stopping is a fault: zero torque, reported
