@@ -141,16 +141,21 @@ def test_wheel_state_from_two_drivers_is_merged_by_joint_name(synthetic_throw):
     assert np.isnan(series.wheel_velocity_rad_s[0, 2:]).all()  # rear not yet reported
 
 
-def test_figures_from_a_bag_equal_the_live_figures(tmp_path, synthetic_throw):
-    """What `agro report BAG` computes equals what `agro throw` computed live."""
-    throw = synthetic_throw()
-    bag_dir = tmp_path / 'throw'
+def _write_bag(bag_dir, throw):
+    """Record a synthetic throw's messages into a bag, as the recorder would."""
     with BagWriter(bag_dir) as bag:
         for topic, msg, t_ns in throw.messages:
             if not bag.has_topic(topic):
                 bag.add_topic(topic, f'{type(msg).__module__.split(".")[0]}/msg/'
                               f'{type(msg).__name__}')
             bag.write(topic, serialize_message(msg), t_ns)
+
+
+def test_figures_from_a_bag_equal_the_live_figures(tmp_path, synthetic_throw):
+    """What `agro report BAG` computes equals what `agro throw` computed live."""
+    throw = synthetic_throw()
+    bag_dir = tmp_path / 'throw'
+    _write_bag(bag_dir, throw)
     live = _figures(throw)
     from_bag = metrics.compute_figures(metrics.series_from_bag(BagReader(bag_dir)).series)
     assert from_bag == live
@@ -295,12 +300,7 @@ def test_report_warns_when_metadata_yaml_disagrees_with_the_files(tmp_path, synt
     from agro_bringup.cli import main
     throw = synthetic_throw()
     bag_dir = tmp_path / 'throw'
-    with BagWriter(bag_dir) as bag:
-        for topic, msg, t_ns in throw.messages:
-            if not bag.has_topic(topic):
-                bag.add_topic(topic, f'{type(msg).__module__.split(".")[0]}/msg/'
-                              f'{type(msg).__name__}')
-            bag.write(topic, serialize_message(msg), t_ns)
+    _write_bag(bag_dir, throw)
     assert main(['report', str(bag_dir), '--json']) == 0
     honest = capsys.readouterr()
     assert 'warning' not in honest.err
